@@ -1,0 +1,268 @@
+"""The task interface every robot implements, and the batched MuJoCo simulator.
+
+A :class:`Task` says everything the rest of the harness needs to know about one robot:
+what the policy observes, which actions exist and how they become MuJoCo controls, the
+control period, the seeded initial-state distribution, when an episode ends, and how it
+is scored. Physical constants are not here: they live in the robot's ``model.xml``.
+
+All task functions work on *batches*: a state array has shape ``(B, state_dim)``. One
+code path serves a single gymnasium environment (``B = 1``), training, and the fast
+evaluation of a thousand initial states at once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+# Seeds: the fixed evaluation set and training draw from disjoint SeedSequence streams.
+EVALUATION_SEED = 20_240_601
+EVALUATION_SIZE = 1000
+_EVALUATION_STREAM = 0
+_TRAINING_STREAM = 1
+
+
+class RobotError(ValueError):
+    """A robot, its model or an input to it is invalid. The message names the problem."""
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """One action space of a task.
+
+    Attributes
+    ----------
+    name
+        ``"discrete"`` or ``"continuous"`` (a task may define others).
+    n
+        Number of discrete actions, or ``None`` for a continuous space.
+    low, high
+        Bounds of a continuous action (shape ``(dim,)``); ``None`` for discrete.
+    """
+
+    name: str
+    n: int | None = None
+    low: tuple[float, ...] | None = None
+    high: tuple[float, ...] | None = None
+
+    @property
+    def discrete(self) -> bool:
+        return self.n is not None
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return () if self.discrete else (len(self.low or ()),)
+
+
+@dataclass
+class StepResult:
+    """What one control period did to each episode of a batch (arrays of shape ``(B,)``)."""
+
+    reward: np.ndarray  # the environment reward: only AC-with-env-reward and evaluation see it
+    score: np.ndarray  # increment of the evaluation score
+    failed: np.ndarray  # the episode ends here in failure
+    reached: np.ndarray  # the episode ends here in success
+
+
+class Simulator(ABC):
+    """A batch of ``B`` independent copies of a robot, stepped together."""
+
+    batch_size: int
+
+    @abstractmethod
+    def get_state(self) -> np.ndarray:
+        """Return a copy of the state, shape ``(B, state_dim)``."""
+
+    @abstractmethod
+    def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """Set the state of all copies, or of the copies in boolean mask ``rows``."""
+
+
+class Task(ABC):
+    """A robot and its task. Subclass it next to the robot's ``model.xml``.
+
+    Class attributes a subclass sets
+    --------------------------------
+    name : str
+        Registry name (``rpcl robots`` lists it), lower case.
+    env_name : str
+        CamelCase stem of the gymnasium id ``rpcl/<env_name>-v0``.
+    observation_names : tuple of str
+        The features the policy sees, in order.
+    state_names : tuple of str
+        The components of the full simulator state, in order.
+    actions : dict of str to ActionSpec
+        Action spaces by variant; the first is the default.
+    time_limit : int
+        Control steps after which an episode is truncated.
+    survival : bool
+        True where success means lasting to the time limit without failing.
+    higher_is_better : bool
+        Direction of the evaluation score.
+    score_name : str
+        What the score measures, for tables.
+    score_cap : float or None
+        Best possible score, where one exists (e.g. the time limit of a survival task).
+    """
+
+    name: ClassVar[str]
+    env_name: ClassVar[str]
+    observation_names: ClassVar[tuple[str, ...]]
+    state_names: ClassVar[tuple[str, ...]]
+    actions: ClassVar[dict[str, ActionSpec]]
+    time_limit: ClassVar[int]
+    control_period: ClassVar[float]
+    survival: ClassVar[bool]
+    higher_is_better: ClassVar[bool] = True
+    score_name: ClassVar[str] = "score"
+    score_cap: ClassVar[float | None] = None
+    description: ClassVar[str] = ""
+
+    def __init__(self, variant: str | None = None) -> None:
+        variant = variant or next(iter(self.actions))
+        if variant not in self.actions:
+            raise RobotError(
+                f"robot {self.name!r} has no action variant {variant!r}; "
+                f"choose one of {sorted(self.actions)}"
+            )
+        self.variant = variant
+        self.action_spec = self.actions[variant]
+
+    # -- identity -----------------------------------------------------------------------
+    @property
+    def task_id(self) -> str:
+        """``name`` for the default variant, ``name-variant`` otherwise."""
+        default = next(iter(self.actions))
+        return self.name if self.variant == default else f"{self.name}-{self.variant}"
+
+    @property
+    def gym_id(self) -> str:
+        default = next(iter(self.actions))
+        suffix = "" if self.variant == default else f"-{self.variant}"
+        return f"rpcl/{self.env_name}{suffix}-v0"
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def observation_dim(self) -> int:
+        return len(self.observation_names)
+
+    # -- initial states -----------------------------------------------------------------
+    @abstractmethod
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Draw ``n`` initial states, shape ``(n, state_dim)``, from the task's distribution."""
+
+    def evaluation_states(self, n: int = EVALUATION_SIZE) -> np.ndarray:
+        """The fixed, seeded evaluation set (its first ``n`` states). Never used for training."""
+        if not 1 <= n <= EVALUATION_SIZE:
+            raise RobotError(f"evaluation set size must be in [1, {EVALUATION_SIZE}], got {n}")
+        return self._evaluation_set[:n].copy()
+
+    @cached_property
+    def _evaluation_set(self) -> np.ndarray:
+        seq = np.random.SeedSequence(EVALUATION_SEED, spawn_key=(_EVALUATION_STREAM,))
+        states = self.sample_initial_states(np.random.default_rng(seq), EVALUATION_SIZE)
+        return np.ascontiguousarray(states, dtype=np.float64)
+
+    def evaluation_hash(self, n: int = EVALUATION_SIZE) -> str:
+        """A stable hash of the first ``n`` evaluation states (robot, shape and values)."""
+        return states_hash(self.name, self.evaluation_states(n))
+
+    def training_rng(self, seed: int) -> np.random.Generator:
+        """The generator training draws initial states from: disjoint from the evaluation set."""
+        seq = np.random.SeedSequence(seed, spawn_key=(_TRAINING_STREAM,))
+        return np.random.default_rng(seq)
+
+    def check_states(self, states: Any) -> np.ndarray:
+        """Return ``states`` as a ``(B, state_dim)`` float array, or raise a clear error."""
+        arr = np.asarray(states, dtype=np.float64)
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        if arr.ndim != 2 or arr.shape[1] != self.state_dim:
+            raise RobotError(
+                f"{self.name}: an initial state has {self.state_dim} components "
+                f"{self.state_names}, got an array of shape {np.shape(states)}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise RobotError(f"{self.name}: initial state contains NaN or inf")
+        return arr
+
+    # -- dynamics -----------------------------------------------------------------------
+    @abstractmethod
+    def make_simulator(self, batch_size: int) -> Simulator:
+        """A simulator of ``batch_size`` independent copies."""
+
+    @abstractmethod
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        """Observation features of a batch of states, shape ``(B, observation_dim)``."""
+
+    @abstractmethod
+    def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
+        """Apply one batch of actions for one control period and report the outcome."""
+
+    def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
+        """Score added at the end of each episode (zero unless the task overrides it)."""
+        return np.zeros(len(state))
+
+    def null_action(self, batch_size: int) -> np.ndarray:
+        """A valid action for every row (used for rows whose episode already ended)."""
+        if self.action_spec.discrete:
+            return np.zeros(batch_size, dtype=np.int64)
+        return np.zeros((batch_size, *self.action_spec.shape))
+
+    def check_action(self, action: Any, batch_size: int) -> np.ndarray:
+        """Validate a batch of actions and return it as an array."""
+        spec = self.action_spec
+        if spec.discrete:
+            arr = np.asarray(action).reshape(batch_size)
+            if not np.issubdtype(arr.dtype, np.integer):
+                if not np.all(np.equal(np.mod(arr, 1), 0)):
+                    raise RobotError(f"{self.task_id}: discrete actions must be integers")
+                arr = arr.astype(np.int64)
+            if np.any((arr < 0) | (arr >= spec.n)):
+                raise RobotError(f"{self.task_id}: discrete action outside [0, {spec.n})")
+            return arr
+        arr = np.asarray(action, dtype=np.float64).reshape(batch_size, *spec.shape)
+        if not np.all(np.isfinite(arr)):
+            raise RobotError(f"{self.task_id}: action contains NaN or inf")
+        return np.clip(arr, spec.low, spec.high)
+
+    # -- models -------------------------------------------------------------------------
+    model_path: ClassVar[Path | None] = None
+
+    def pinocchio_model(self) -> Any:
+        """The Pinocchio model built from the same MJCF (``None`` for non-rigid-body tasks)."""
+        return None
+
+    def describe(self) -> dict[str, Any]:
+        """A summary for ``rpcl robots`` and result metadata."""
+        spec = self.action_spec
+        return {
+            "robot": self.name,
+            "task": self.task_id,
+            "gym_id": self.gym_id,
+            "observation": list(self.observation_names),
+            "action": (f"Discrete({spec.n})" if spec.discrete else f"Box{spec.shape}"),
+            "control_period_s": self.control_period,
+            "time_limit": self.time_limit,
+            "score": self.score_name,
+            "higher_is_better": self.higher_is_better,
+        }
+
+
+def states_hash(robot: str, states: np.ndarray) -> str:
+    """Hash of a set of initial states: robot name, shape, and values rounded to 1e-12."""
+    arr = np.ascontiguousarray(np.round(np.asarray(states, dtype=np.float64), 12))
+    h = hashlib.sha256()
+    h.update(robot.encode())
+    h.update(str(arr.shape).encode())
+    h.update(arr.tobytes())
+    return h.hexdigest()[:16]

@@ -1,0 +1,1 @@
+"""The cart-pole: gymnasium's CartPole physics as a MuJoCo model."""

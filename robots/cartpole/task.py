@@ -1,0 +1,69 @@
+"""Cart-pole balancing, the paper's CartPole-v0 with its 1000-step limit (Section 4.1).
+
+The physics (masses, pole length, force magnitude, gravity) is in ``model.xml``. This file
+holds only the task: what is observed, how actions become controls, where episodes start
+and end, and the score.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from robots.base import ActionSpec, StepResult
+from robots.mujoco_task import MujocoSimulator, MujocoTask
+
+
+class CartPole(MujocoTask):
+    """Balance the pole; one point per control step survived, up to 1000.
+
+    Observation ``(x, x_dot, theta, theta_dot)`` as gymnasium's CartPole, with
+    ``theta > 0`` when the pole leans towards ``+x``. Discrete actions: 0 pushes left
+    (control ``-1``, i.e. ``-10 N``), 1 pushes right. Continuous: a force in units of the
+    actuator's gear (``[-1, 1]`` -> ``[-10, 10] N``).
+    """
+
+    name = "cartpole"
+    env_name = "CartPole"
+    description = "cart-pole balancing (gymnasium CartPole physics, 1000-step limit)"
+    model_path = Path(__file__).with_name("model.xml")
+    frame_skip = 2  # 2 x 10 ms = gymnasium's 20 ms control period
+    required_joints = ("slider", "hinge")
+    required_actuators = ("push",)
+    observation_names = ("x", "x_dot", "theta", "theta_dot")
+    state_names = ("x", "theta", "x_dot", "theta_dot")  # MuJoCo order: qpos, then qvel
+    actions = {  # noqa: RUF012
+        "discrete": ActionSpec("discrete", n=2),
+        "continuous": ActionSpec("continuous", low=(-1.0,), high=(1.0,)),
+    }
+    time_limit = 1000
+    survival = True
+    higher_is_better = True
+    score_name = "steps balanced"
+    score_cap = 1000.0
+
+    # Failure thresholds of gymnasium's CartPole (a task choice, not physics).
+    x_threshold = 2.4
+    theta_threshold = 12 * 2 * np.pi / 360
+    initial_half_width = 0.05  # every state component uniform in [-0.05, 0.05], as gymnasium
+
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        w = self.initial_half_width
+        return rng.uniform(-w, w, size=(n, self.state_dim))
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        return state[:, [0, 2, 1, 3]]
+
+    def control(self, action: np.ndarray) -> np.ndarray:
+        """Map a batch of actions to actuator controls, shape ``(B, 1)``."""
+        if self.action_spec.discrete:
+            return np.where(action[:, None] == 1, 1.0, -1.0)
+        return action.reshape(-1, 1)
+
+    def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
+        sim.advance(self.control(action), self.frame_skip)
+        x, theta = sim.qpos[:, 0], sim.qpos[:, 1]
+        failed = (np.abs(x) > self.x_threshold) | (np.abs(theta) > self.theta_threshold)
+        ones = np.ones(sim.batch_size)
+        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros_like(failed))

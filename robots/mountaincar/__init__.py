@@ -1,0 +1,1 @@
+"""MountainCar: gymnasium's own environments behind the task interface (no rigid-body model)."""

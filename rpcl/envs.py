@@ -1,0 +1,83 @@
+"""A gymnasium environment over any registered robot task.
+
+``gymnasium.make("rpcl/CartPole-v0")`` (and ``rpcl/CartPole-continuous-v0`` etc.) is this
+class with one simulator copy. ``reset(options={"initial_state": s})`` starts from a given
+full state, which is how every method is run from the same initial states.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from robots import Task, load_task, robot_classes
+
+
+class RobotEnv(gym.Env):
+    """One copy of a robot task as a ``gymnasium.Env``.
+
+    Parameters
+    ----------
+    task
+        A task id (``"cartpole"``, ``"cartpole-continuous"``) or a built :class:`robots.Task`.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(self, task: str | Task) -> None:
+        self.task = load_task(task) if isinstance(task, str) else task
+        spec = self.task.action_spec
+        if spec.discrete:
+            self.action_space = gym.spaces.Discrete(spec.n)
+        else:
+            self.action_space = gym.spaces.Box(
+                np.array(spec.low, dtype=np.float32), np.array(spec.high, dtype=np.float32)
+            )
+        n = self.task.observation_dim
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
+        self.sim = self.task.make_simulator(1)
+        self.steps = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if options and options.get("initial_state") is not None:
+            state = self.task.check_states(options["initial_state"])
+            if len(state) != 1:
+                raise ValueError(f"initial_state must be one state, got {len(state)}")
+        else:
+            state = self.task.sample_initial_states(self.np_random, 1)
+        self.sim.set_state(state)
+        self.steps = 0
+        return self._observation(), {"state": state[0].copy()}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        act = self.task.check_action(action, 1)
+        result = self.task.step(self.sim, act)
+        self.steps += 1
+        terminated = bool(result.failed[0] or result.reached[0])
+        truncated = not terminated and self.steps >= self.task.time_limit
+        info = {"score": float(result.score[0]), "failed": bool(result.failed[0]),
+                "reached": bool(result.reached[0])}
+        return self._observation(), float(result.reward[0]), terminated, truncated, info
+
+    def _observation(self) -> np.ndarray:
+        return self.task.observe(self.sim.get_state())[0].astype(np.float64)
+
+
+def register_envs() -> list[str]:
+    """Register ``rpcl/<Robot>[-variant]-v0`` for every robot and variant; return the ids."""
+    ids = []
+    for name, cls in robot_classes().items():
+        for variant in cls.actions:
+            suffix = "" if variant == next(iter(cls.actions)) else f"-{variant}"
+            env_id = f"rpcl/{cls.env_name}{suffix}-v0"
+            task_id = name if not suffix else f"{name}{suffix}"
+            if env_id not in gym.registry:
+                gym.register(env_id, entry_point=RobotEnv, kwargs={"task": task_id},
+                             disable_env_checker=False)
+            ids.append(env_id)
+    return ids
