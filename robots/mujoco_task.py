@@ -168,7 +168,6 @@ class MujocoTask(Task):
             spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
             _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
         sim = MujocoSimulator(_REPLICAS[key], self.model, batch_size)
-        sim = MujocoSimulator(model, self.model, batch_size)
         sim.offset[:] = self.copy_offsets(batch_size)
         return sim
 

@@ -1,0 +1,179 @@
+"""The one evaluation path every method goes through.
+
+:func:`rollout` runs a batched policy from a batch of initial states, all episodes stepped
+together (one simulator holding every copy, the policy called once per control step on the
+whole batch). :func:`evaluate` does it on a task's fixed evaluation set, so that every
+method — demonstrator, learned checkpoint, baseline — sees the same states in the same
+order and results are *paired* by index.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from robots import EVALUATION_SIZE, Task, states_hash
+
+
+class Policy(Protocol):
+    """A batched policy. Learned policies ignore ``state``; model-based ones may read it."""
+
+    def reset(self, observation: np.ndarray, state: np.ndarray) -> None: ...
+
+    def act(self, observation: np.ndarray, state: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class EvaluationResult:
+    """Per-initial-state record of a batch of episodes (arrays indexed like the states)."""
+
+    task: str
+    policy: str
+    initial_states: str  # hash of the initial-state set
+    scores: np.ndarray
+    lengths: np.ndarray
+    success: np.ndarray
+    failed: np.ndarray
+    final_states: np.ndarray
+    higher_is_better: bool
+    wall_time: float
+    trajectories: list[np.ndarray] | None = None  # states s_0..s_T per episode
+    actions: list[np.ndarray] | None = None  # a_0..a_{T-1} per episode
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.scores)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON record of design.md (``--json``) without per-step trajectories."""
+        return {
+            "robot": self.task,
+            "policy": self.policy,
+            "n_episodes": self.n_episodes,
+            "initial_states": self.initial_states,
+            "score_mean": float(np.mean(self.scores)),
+            "score_std": float(np.std(self.scores)),
+            "score_median": float(np.median(self.scores)),
+            "success_rate": float(np.mean(self.success)),
+            "higher_is_better": self.higher_is_better,
+            "scores": [float(s) for s in self.scores],
+            "lengths": [int(n) for n in self.lengths],
+            "success": [bool(s) for s in self.success],
+            "final_states": np.asarray(self.final_states).tolist(),
+            "wall_time_s": self.wall_time,
+            "env_steps": int(np.sum(self.lengths)),
+            **self.extra,
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        """Write :meth:`summary` atomically (a temporary file renamed into place)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.summary(), indent=1))
+        tmp.replace(path)
+
+
+def rollout(
+    task: Task,
+    policy: Policy,
+    initial_states: np.ndarray,
+    *,
+    policy_name: str = "policy",
+    record: bool = False,
+    record_actions: bool = False,
+    max_steps: int | None = None,
+) -> EvaluationResult:
+    """Run ``policy`` from each of ``initial_states`` until each episode ends.
+
+    Parameters
+    ----------
+    task
+        The task (with its action variant).
+    policy
+        Batched policy; called on all rows every step (rows whose episode ended are frozen
+        and their actions ignored).
+    initial_states
+        Shape ``(B, task.state_dim)``.
+    record, record_actions
+        Keep each episode's state sequence (and action sequence).
+    max_steps
+        Override of ``task.time_limit``.
+    """
+    states = task.check_states(initial_states)
+    B = len(states)
+    horizon = task.time_limit if max_steps is None else max_steps
+    start = time.perf_counter()
+    sim = task.make_simulator(B)
+    sim.set_state(states)
+    state = sim.get_state()
+    policy.reset(task.observe(state), state)
+
+    alive = np.ones(B, dtype=bool)
+    scores, lengths = np.zeros(B), np.zeros(B, dtype=np.int64)
+    failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
+    history = [state] if record else None
+    act_history: list[np.ndarray] | None = [] if record_actions else None
+    null = task.null_action(B)
+    for _ in range(horizon):
+        action = task.check_action(policy.act(task.observe(state), state), B)
+        action = np.where(alive.reshape(-1, *[1] * (action.ndim - 1)), action, null)
+        frozen = state  # rows already ended are held at their final state
+        result = task.step(sim, action)
+        state = sim.get_state()
+        if not alive.all():
+            state[~alive] = frozen[~alive]
+            sim.set_state(state, rows=~alive)
+        scores[alive] += result.score[alive]
+        lengths[alive] += 1
+        failed |= alive & result.failed
+        reached |= alive & result.reached & ~result.failed
+        if record:
+            history.append(state)
+        if record_actions:
+            act_history.append(action)
+        alive &= ~(result.failed | result.reached)
+        if not alive.any():
+            break
+    scores += task.terminal_score(state, reached)
+    success = reached | (~failed if task.survival else np.zeros(B, dtype=bool))
+    trajectories = actions = None
+    if record:
+        stacked = np.stack(history, axis=1)  # (B, T+1, state_dim)
+        trajectories = [stacked[i, : lengths[i] + 1].copy() for i in range(B)]
+    if record_actions:
+        acts = np.stack(act_history, axis=1)
+        actions = [acts[i, : lengths[i]].copy() for i in range(B)]
+    return EvaluationResult(
+        task=task.task_id,
+        policy=policy_name,
+        initial_states=states_hash(task.name, states),
+        scores=scores,
+        lengths=lengths,
+        success=success,
+        failed=failed,
+        final_states=state,
+        higher_is_better=task.higher_is_better,
+        wall_time=time.perf_counter() - start,
+        trajectories=trajectories,
+        actions=actions,
+    )
+
+
+def evaluate(
+    task: Task,
+    policy: Policy,
+    n_episodes: int = EVALUATION_SIZE,
+    *,
+    policy_name: str = "policy",
+    record: bool = False,
+) -> EvaluationResult:
+    """Evaluate ``policy`` on the first ``n_episodes`` states of the task's fixed set."""
+    return rollout(
+        task, policy, task.evaluation_states(n_episodes), policy_name=policy_name, record=record
+    )
