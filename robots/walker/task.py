@@ -1,0 +1,242 @@
+"""The planar walker of the DeepMind Control Suite, as the project's BipedalWalker analogue.
+
+The model is dm-control's own ``suite/walker.xml`` (Tassa et al. 2018, "DeepMind Control
+Suite", arXiv:1801.00690), loaded from the installed package and never copied: a torso on
+x/z slides and a pitch hinge, two legs with hip, knee and ankle hinges, six torque motors
+(gears 100/50/20 N·m, controls in [-1, 1]), timestep 2.5 ms. The edits this task makes to it,
+in code with MuJoCo's model-editing API (:meth:`Walker.load_spec`), are visual only:
+
+* the two textures (a 800x800 cube-map skybox and a 300x300 floor checker, 11.8 MB of texture
+  memory together) are removed and the floor material keeps its colour: a batch of 1000
+  copies would otherwise hold 11.8 GB of textures;
+* in a batch (:meth:`Walker.make_simulator`) only the first copy keeps its floor. A MuJoCo
+  plane is infinite for collision, so ``B`` floors at ``z = 0`` would give every foot ``B``
+  coincident contacts and change the contact dynamics with ``B``.
+
+Neither edit touches masses, inertias, joints, actuators or contact parameters of the robot,
+so the Pinocchio model is built from the unedited file (a test checks the two engines agree).
+
+Everything below is the *task*: the observation, the action map, the seeded initial states,
+termination and the score; the physics stays in the MJCF.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from robots.base import ActionSpec, RobotError, StepResult
+from robots.mujoco_task import (
+    _REPLICAS,
+    MujocoSimulator,
+    MujocoTask,
+    compile_spec,
+    load_spec,
+    replicate,
+)
+
+
+def dm_control_walker_xml() -> Path:
+    """Path of ``walker.xml`` inside the installed dm-control package.
+
+    Found with ``importlib.util.find_spec`` so that ``dm_control.suite`` (which imports the
+    rendering stack) is not imported just to locate a file.
+    """
+    spec = importlib.util.find_spec("dm_control.suite")
+    if spec is None or not spec.submodule_search_locations:
+        raise RobotError("the walker needs the dm-control package (pip install dm-control)")
+    return Path(next(iter(spec.submodule_search_locations))) / "walker.xml"
+
+
+# qpos layout of walker.xml (qvel has the same order).
+JOINTS = (
+    "rootz",
+    "rootx",
+    "rooty",
+    "right_hip",
+    "right_knee",
+    "right_ankle",
+    "left_hip",
+    "left_knee",
+    "left_ankle",
+)
+LEG_JOINTS = JOINTS[3:]
+ACTUATORS = LEG_JOINTS  # walker.xml names each motor after its joint
+
+
+class Walker(MujocoTask):
+    """Walk forward (+x) as far as possible with little torque, without falling, for 25 s.
+
+    State (18): ``qpos`` then ``qvel`` of walker.xml, in the order of ``JOINTS``: torso
+    height offset ``rootz`` (torso height minus its 1.3 m reference), ``rootx``, torso pitch
+    ``rooty`` (positive leaning forward), then right hip, knee, ankle and left hip, knee,
+    ankle angles (hip positive swings the leg forward; knee in [-150°, 0], 0 straight).
+
+    Observation (17): ``torso_height`` [m], ``torso_pitch`` [rad], ``torso_vx``,
+    ``torso_vz`` [m/s], ``torso_pitch_rate`` [rad/s], the six leg joint angles [rad], the six
+    leg joint velocities [rad/s]. The forward position ``x`` is left out (the task is
+    invariant to it), as BipedalWalker's 24 features leave it out; the reward net's input
+    is then observation + action = 17 + 6 = 23 (BipedalWalker: 24 + 4).
+
+    Action ``continuous`` (6): motor controls in [-1, 1] (right hip, knee, ankle, left hip,
+    knee, ankle), i.e. torques of up to 100, 50, 20 N·m (the model's gears).
+
+    Control period: 10 physics steps of 2.5 ms = 25 ms, dm-control's walker control period.
+    Episodes last 1000 control steps (25 s).
+
+    Initial states: the model's reference pose (upright, both legs straight, feet flat on
+    the floor) with independent uniform perturbations, all seeded: torso pitch, hips and
+    ankles in ±0.05 rad, knees in [-0.1, 0] rad (0 is the knee's limit), every velocity in
+    ±0.05 (m/s or rad/s); ``rootx = 0`` and ``rootz`` is then set so that the lowest point
+    of the robot just touches the floor (no initial penetration, no drop).
+
+    Failure: the torso centre drops below ``min_height`` = 0.9 m (1.3 m standing), or
+    ``|pitch|`` exceeds ``max_pitch`` = 0.8 rad, or the state becomes non-finite.
+
+    Score (and environment reward) per control step: forward progress of the torso
+    ``Δx`` [m] minus ``effort_weight * Σ a_i² * control_period`` with ``effort_weight`` =
+    0.2 m/s per unit of squared normalised torque. An episode's score is then forward
+    distance [m] minus the effort cost [m]; success is lasting 1000 steps without falling.
+    """
+
+    name = "walker"
+    env_name = "Walker"
+    description = "dm-control planar walker: forward distance minus effort in 25 s, no fall"
+    model_path = dm_control_walker_xml()
+    frame_skip = 10  # 10 x 2.5 ms = 25 ms, dm-control walker's control period
+    required_joints = JOINTS
+    required_actuators = ACTUATORS
+    state_names = tuple(f"q_{j}" for j in JOINTS) + tuple(f"v_{j}" for j in JOINTS)
+    observation_names = (
+        "torso_height",
+        "torso_pitch",
+        "torso_vx",
+        "torso_vz",
+        "torso_pitch_rate",
+        *(f"{j}_angle" for j in LEG_JOINTS),
+        *(f"{j}_velocity" for j in LEG_JOINTS),
+    )
+    actions = {  # noqa: RUF012
+        "continuous": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
+    }
+    time_limit = 1000
+    survival = True
+    higher_is_better = True
+    score_name = "forward distance minus effort (m)"
+    # Copies in a batch sit 2 m apart along y. The robot's geoms have conaffinity 0, so
+    # copies could not collide anyway; the spacing keeps their bounding boxes apart (cheaper
+    # broad phase) and the picture readable. Offsets along y are perpendicular to both root
+    # slides (x, z) and parallel to the pitch axis, so qpos needs no per-copy offset.
+    copy_spacing = (0.0, 2.0, 0.0)
+
+    min_height = 0.9  # m, torso centre; 1.3 m when standing
+    max_pitch = 0.8  # rad
+    effort_weight = 0.2  # m/s per unit of Σ a² (normalised torques)
+    perturbation = 0.05  # half-width of the uniform initial perturbations
+    knee_perturbation = 0.1  # knees start in [-0.1, 0] rad
+
+    # -- model ------------------------------------------------------------------------
+    def load_spec(self) -> mujoco.MjSpec:
+        """walker.xml without its textures (visual only; 11.8 MB per copy otherwise)."""
+        spec = load_spec(self.model_path)
+        for material in spec.materials:
+            material.textures = [""] * len(material.textures)
+        for texture in list(spec.textures):
+            spec.delete(texture)
+        return spec
+
+    @cached_property
+    def torso_reference_height(self) -> float:
+        """Height of the torso frame at ``rootz = 0`` (1.3 m in walker.xml)."""
+        return float(self.model.body("torso").pos[2])
+
+    def make_simulator(self, batch_size: int) -> MujocoSimulator:
+        """``batch_size`` copies in one model, sharing the first copy's floor."""
+        if batch_size == 1:
+            return MujocoSimulator(self.model, self.model, 1)
+        key = (type(self), str(self.model_path), batch_size)
+        if key not in _REPLICAS:
+            spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
+            for geom in list(spec.geoms):
+                if geom.name.endswith("floor") and geom.name != "floor":
+                    spec.delete(geom)
+            _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
+        sim = MujocoSimulator(_REPLICAS[key], self.model, batch_size)
+        sim.offset[:] = self.copy_offsets(batch_size)
+        return sim
+
+    def pinocchio_model(self) -> Any:
+        """Pinocchio's model of walker.xml (the edits of :meth:`load_spec` are visual only)."""
+        import pinocchio as pin
+
+        return pin.buildModelFromMJCF(str(self.model_path))
+
+    # -- initial states ---------------------------------------------------------------
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        w, wk = self.perturbation, self.knee_perturbation
+        qpos = np.zeros((n, self.model.nq))
+        qpos[:, 2] = rng.uniform(-w, w, n)  # pitch
+        for hip, knee, ankle in ((3, 4, 5), (6, 7, 8)):
+            qpos[:, hip] = rng.uniform(-w, w, n)
+            qpos[:, knee] = rng.uniform(-wk, 0.0, n)
+            qpos[:, ankle] = rng.uniform(-w, w, n)
+        qvel = rng.uniform(-w, w, (n, self.model.nv))
+        qpos[:, 0] = -self.lowest_point(qpos)
+        return np.concatenate([qpos, qvel], axis=1)
+
+    def lowest_point(self, qpos: np.ndarray) -> np.ndarray:
+        """Lowest z of the robot's capsules at each ``qpos`` row (floor at z = 0)."""
+        m = self.model
+        data = mujoco.MjData(m)
+        robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
+        low = np.empty(len(qpos))
+        for i, q in enumerate(qpos):
+            data.qpos[:] = q
+            mujoco.mj_kinematics(m, data)
+            z = [
+                data.geom_xpos[g, 2]
+                - abs(data.geom_xmat[g].reshape(3, 3)[2, 2]) * m.geom_size[g, 1]
+                - m.geom_size[g, 0]
+                for g in robot
+            ]
+            low[i] = min(z)
+        return low
+
+    # -- observation, step --------------------------------------------------------------
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        state = np.asarray(state, dtype=np.float64).reshape(-1, self.state_dim)
+        nq = self.model.nq
+        return np.concatenate(
+            [
+                state[:, [0]] + self.torso_reference_height,
+                state[:, [2]],
+                state[:, [nq + 1, nq + 0, nq + 2]],
+                state[:, 3:nq],
+                state[:, nq + 3 :],
+            ],
+            axis=1,
+        )
+
+    def fallen(self, state: np.ndarray) -> np.ndarray:
+        """Failure test on a batch of states (see the class docstring for the limits)."""
+        height = state[:, 0] + self.torso_reference_height
+        return (
+            (height < self.min_height)
+            | (np.abs(state[:, 2]) > self.max_pitch)
+            | ~np.all(np.isfinite(state), axis=1)
+        )
+
+    def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
+        action = np.asarray(action, dtype=np.float64).reshape(sim.batch_size, 6)
+        x_before = sim.qpos[:, 1].copy()
+        sim.advance(action, self.frame_skip)
+        progress = sim.qpos[:, 1] - x_before
+        score = progress - self.effort_weight * np.sum(action**2, axis=1) * self.control_period
+        failed = self.fallen(sim.get_state())
+        score = np.where(np.isfinite(score), score, 0.0)
+        return StepResult(reward=score, score=score, failed=failed, reached=np.zeros_like(failed))
