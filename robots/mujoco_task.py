@@ -176,6 +176,13 @@ class MujocoTask(Task):
         return np.zeros((batch_size, self.model.nq))
 
     def pinocchio_model(self) -> Any:
+        """The Pinocchio model of the same MJCF, with the MJCF's gravity.
+
+        ``pin.buildModelFromMJCF`` does not read ``<option gravity>`` (Pinocchio keeps its
+        default of -9.81 m/s²), so the gravity of the compiled MuJoCo model is copied over.
+        """
         import pinocchio as pin
 
-        return pin.buildModelFromMJCF(str(self.model_path))
+        model = pin.buildModelFromMJCF(str(self.model_path))
+        model.gravity = pin.Motion(np.array(self.model.opt.gravity), np.zeros(3))
+        return model
