@@ -9,7 +9,13 @@ from robots import RobotError, Task
 
 ENTRY_POINT_GROUP = "rpcl.demonstrators"
 
-__all__ = ["ENTRY_POINT_GROUP", "Demonstrator", "demonstrator_classes", "load_demonstrator"]
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "Demonstrator",
+    "demonstrator_classes",
+    "demonstrators_for",
+    "load_demonstrator",
+]
 
 
 def demonstrator_classes() -> dict[str, type[Demonstrator]]:
@@ -23,9 +29,9 @@ def demonstrator_classes() -> dict[str, type[Demonstrator]]:
     return dict(sorted(found.items()))
 
 
-def demonstrators_for(robot: str) -> list[str]:
-    """Names of the demonstrators that drive robot ``robot``."""
-    return [name for name, cls in demonstrator_classes().items() if robot in cls.robots]
+def demonstrators_for(robot: str, variant: str | None = None) -> list[str]:
+    """Names of the demonstrators that drive robot ``robot`` (and its action ``variant``)."""
+    return [name for name, cls in demonstrator_classes().items() if cls.drives(robot, variant)]
 
 
 def load_demonstrator(name: str, task: Task, **params) -> Demonstrator:

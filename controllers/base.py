@@ -25,10 +25,13 @@ class Demonstrator(ABC):
         The name users type (``rpcl eval cartpole --policy lqr``).
     robots : tuple of str
         Robot names (``Task.name``) the demonstrator can drive.
+    variants : tuple of str or None
+        The action variants it drives (``None``: every variant of those robots).
     """
 
     name: ClassVar[str]
     robots: ClassVar[tuple[str, ...]]
+    variants: ClassVar[tuple[str, ...] | None] = None
     description: ClassVar[str] = ""
 
     def __init__(self, task: Task) -> None:
@@ -36,7 +39,19 @@ class Demonstrator(ABC):
             raise RobotError(
                 f"demonstrator {self.name!r} drives {list(self.robots)}, not {task.name!r}"
             )
+        if not self.drives(task.name, task.variant):
+            raise RobotError(
+                f"demonstrator {self.name!r} drives the {'/'.join(self.variants or ())} "
+                f"variant of {task.name!r}, not {task.variant!r}"
+            )
         self.task = task
+
+    @classmethod
+    def drives(cls, robot: str, variant: str | None = None) -> bool:
+        """Whether this demonstrator drives ``robot`` (in action ``variant``, if given)."""
+        if robot not in cls.robots:
+            return False
+        return variant is None or cls.variants is None or variant in cls.variants
 
     def reset(self, observation: np.ndarray, state: np.ndarray) -> None:  # noqa: B027
         """Start a batch of episodes (stateful controllers clear integrators, warm starts)."""

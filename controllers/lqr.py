@@ -98,6 +98,7 @@ class PaperCartPoleLQR(Demonstrator):
 
     name = "lqr-paper"
     robots = ("cartpole",)
+    variants = ("discrete",)
     description = "the paper's printed LQR gain (discrete pushes)"
     K = np.array([-0.9299, -2.0221, 32.3251, 11.0069])
 
