@@ -79,10 +79,13 @@ def _params_equal(a: Any, b: Any, rtol: float = 1e-9) -> bool:
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(_params_equal(a[k], b[k], rtol) for k in a)
     if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_params_equal(x, y, rtol) for x, y in zip(a, b))
-    numbers = (int, float)
-    if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool):
-        return not isinstance(b, bool) and abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
+        if len(a) != len(b):
+            return False
+        return all(_params_equal(x, y, rtol) for x, y in zip(a, b, strict=True))
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return abs(a - b) <= rtol * max(abs(a), abs(b), 1e-300)
     return a == b
 
 
