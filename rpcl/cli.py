@@ -1,0 +1,462 @@
+"""The ``rpcl`` command line (design.md, "Command line").
+
+::
+
+    rpcl robots [--json [FILE]]
+    rpcl eval ROBOT --policy NAME|CHECKPOINT [--episodes N] [--json FILE] [--set key=value ...]
+    rpcl record ROBOT --demonstrator NAME --episodes N --out FILE [--seed S] [--set k=v ...]
+    rpcl train ROBOT --demonstrator NAME [--method M] [--seed S] [--episodes E] [--out DIR]
+               [--set key=value ...]
+    rpcl bench [--preset quick|paper] [--backend local|ray] [--workers W] [--out DIR]
+    rpcl bench check --against FILE [--out DIR]
+
+This is wiring: it resolves names through the registries (robots, demonstrators) and calls
+into the parts. ``train`` and ``bench`` are handed to ``rpcl.train.cli_train`` and
+``benchmarks.cli.cli_bench`` / ``cli_check``, imported only when used.
+
+Exit codes: 0 success; 2 bad arguments or bad input (every :class:`robots.RobotError` and
+``ValueError``, with the message on stderr); 1 anything else that stops a command (a part
+of the package that is not installed, a failed write); 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import inspect
+import json
+import os
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robots import RobotError, Task, load_task, robot_classes
+
+PROG = "rpcl"
+
+
+class CommandUnavailableError(RuntimeError):
+    """A subcommand's implementation is not installed (exit code 1)."""
+
+
+# -- helpers ------------------------------------------------------------------------------
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: JSON (``3``, ``0.1``, ``true``, ``[1, 2]``, ``"s"``), else the string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
+    """``["a=1", "b.c=[1,2]"]`` -> ``{"a": 1, "b.c": [1, 2]}``; a malformed item raises."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set expects key=value, got {item!r}")
+        out[key] = parse_value(value)
+    return out
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
+def _check_output_file(path: str | Path, what: str) -> Path:
+    """Fail before the work, not after it, when an output cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a directory, expected a file name")
+    if not path.parent.is_dir():
+        raise ValueError(f"{what} {path}: directory {path.parent} does not exist")
+    return path
+
+
+def _import_attr(module: str, attr: str, command: str) -> Callable[..., Any]:
+    """``module.attr``, or :class:`CommandUnavailableError` explaining what is missing."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or module == exc.name or module.startswith(exc.name + "."):
+            raise CommandUnavailableError(
+                f"'{PROG} {command}' is not available: module {module} is not installed "
+                "in this checkout"
+            ) from exc
+        raise CommandUnavailableError(
+            f"'{PROG} {command}' is not available: {module} needs the missing module {exc.name!r}"
+        ) from exc
+    fn = getattr(mod, attr, None)
+    if not callable(fn):
+        raise CommandUnavailableError(
+            f"'{PROG} {command}' is not available: {module} has no {attr}()"
+        )
+    return fn
+
+
+def _exit_code(value: Any) -> int:
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
+# -- rpcl robots --------------------------------------------------------------------------
+def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
+    """One row per registered task (robot x action variant), and errors of broken robots."""
+    from controllers import demonstrators_for
+
+    rows, errors = [], []
+    for name, cls in robot_classes().items():
+        for variant in cls.actions:
+            try:
+                task = cls(variant)
+                row = task.describe()
+            except Exception as exc:  # a broken robot must not hide the others
+                errors.append(f"robot {name!r} ({variant}): {exc}")
+                continue
+            row["variant"] = variant
+            row["description"] = task.description
+            row["state"] = list(task.state_names)
+            row["survival"] = task.survival
+            row["score_cap"] = task.score_cap
+            row["model"] = str(task.model_path) if task.model_path else None
+            row["demonstrators"] = demonstrators_for(name, variant)
+            rows.append(row)
+    return rows, errors
+
+
+def _format_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(headers)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True)).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    for r in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    return "\n".join(lines)
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
+    rows, errors = robot_rows()
+    if args.json is not None:
+        text = json.dumps(rows, indent=1)
+        if args.json == "-":
+            print(text)
+        else:
+            _write_text(_check_output_file(args.json, "--json"), text)
+    else:
+        table = [
+            [
+                r["task"],
+                r["gym_id"],
+                _short_list(r["observation"]),
+                r["action"],
+                f"{r['control_period_s']:g} s",
+                str(r["time_limit"]),
+                f"{r['score']} ({'higher' if r['higher_is_better'] else 'lower'} is better)",
+                ", ".join(r["demonstrators"]) or "-",
+            ]
+            for r in rows
+        ]
+        headers = ["task", "gym id", "observation", "action", "period", "limit", "score"]
+        headers.append("demonstrators")
+        print(_format_table(headers, table))
+    for err in errors:
+        print(f"{PROG} robots: {err}", file=sys.stderr)
+    return 2 if errors else 0
+
+
+def _short_list(names: Sequence[str], width: int = 40) -> str:
+    text = ", ".join(names)
+    if len(text) <= width:
+        return text
+    return f"{len(names)}: {', '.join(names[:2])}, …"
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text + "\n")
+    tmp.replace(path)
+
+
+# -- policies -----------------------------------------------------------------------------
+def load_named_demonstrator(name: str, task: Task, params: dict[str, Any]) -> Any:
+    """Build demonstrator ``name`` for ``task`` with ``params``; bad names/params raise."""
+    from controllers import demonstrator_classes, load_demonstrator
+
+    classes = demonstrator_classes()
+    if name in classes and params:
+        try:
+            inspect.signature(classes[name]).bind(task, **params)
+        except TypeError as exc:
+            raise ValueError(f"--set for demonstrator {name!r}: {exc}") from None
+    return load_demonstrator(name, task, **params)
+
+
+def resolve_policy(spec: str, task: Task, params: dict[str, Any]) -> tuple[Any, str, dict]:
+    """``--policy``: a registered demonstrator name, or a checkpoint (an existing path).
+
+    Returns
+    -------
+    tuple
+        ``(policy, name for results, parameters)``.
+    """
+    from importlib.metadata import entry_points
+
+    from controllers import ENTRY_POINT_GROUP, demonstrators_for
+
+    names = {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    path = Path(spec)
+    is_name = spec in names and "/" not in spec and "\\" not in spec
+    if not is_name and path.exists():
+        if params:
+            raise ValueError("--set applies to demonstrators, not to a checkpoint")
+        load_policy = _import_attr("rpcl.checkpoint", "load_policy", "eval --policy CHECKPOINT")
+        policy = load_policy(path, task)
+        return policy, str(getattr(policy, "name", None) or spec), {}
+    if not is_name:
+        known = ", ".join(demonstrators_for(task.name, task.variant)) or "none"
+        raise RobotError(
+            f"unknown policy {spec!r} for {task.task_id}: not a registered demonstrator "
+            f"(available: {known}) and no checkpoint file or directory of that name"
+        )
+    policy = load_named_demonstrator(spec, task, params)
+    return policy, spec, policy.params()
+
+
+# -- rpcl eval ----------------------------------------------------------------------------
+def cmd_eval(args: argparse.Namespace) -> int:
+    """``rpcl eval``: the policy on the first N states of the robot's fixed evaluation set."""
+    from rpcl.evaluation import evaluate
+
+    task = load_task(args.robot)
+    params = parse_overrides(args.set)
+    out = _check_output_file(args.json, "--json") if args.json else None
+    n = args.episodes
+    task.evaluation_states(n)  # validates n against the set's size before any work
+    policy, name, used = resolve_policy(args.policy, task, params)
+    result = evaluate(task, policy, n, policy_name=name)
+    result.extra.update(
+        {
+            "policy_params": used,
+            "score_name": task.score_name,
+            "rpcl_bench_version": _version(),
+        }
+    )
+    s = result.summary()
+    unit = task.score_name
+    better = "higher" if task.higher_is_better else "lower"
+    lines = [
+        f"robot           {task.task_id} ({task.gym_id})",
+        f"policy          {name}",
+        f"episodes        {s['n_episodes']} of the fixed set, hash {s['initial_states']}",
+        f"score           {s['score_mean']:.2f} ± {s['score_std']:.2f}  ({unit}, {better} "
+        "is better)",
+        f"median          {s['score_median']:.2f}",
+        f"min / max       {np.min(result.scores):.2f} / {np.max(result.scores):.2f}",
+        f"success rate    {100 * s['success_rate']:.1f} %",
+        f"wall time       {s['wall_time_s']:.2f} s  ({s['env_steps']} env steps)",
+    ]
+    print("\n".join(lines))
+    if out is not None:
+        result.write_json(out)
+        print(f"wrote           {out}")
+    return 0
+
+
+def _version() -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("rpcl-bench")
+    except PackageNotFoundError:
+        return None
+
+
+# -- rpcl record --------------------------------------------------------------------------
+def cmd_record(args: argparse.Namespace) -> int:
+    """``rpcl record``: demonstrations from training initial states into one ``.npz``."""
+    from rpcl.demonstrations import record_demonstrations, training_initial_states
+
+    task = load_task(args.robot)
+    out = _check_output_file(args.out, "--out")
+    params = parse_overrides(args.set)
+    demonstrator = load_named_demonstrator(args.demonstrator, task, params)
+    states = training_initial_states(task, args.episodes, args.seed)
+    demos = record_demonstrations(
+        task,
+        demonstrator,
+        states,
+        name=args.demonstrator,
+        params=demonstrator.params(),
+        record_actions=not args.no_actions,
+        seed=args.seed,
+    )
+    demos.save(out)
+    lengths = demos.lengths
+    print(
+        f"recorded {len(demos)} episodes of {args.demonstrator} on {task.task_id} "
+        f"(training seed {args.seed}; {int(lengths.sum())} steps, mean length "
+        f"{lengths.mean():.1f}; initial states {demos.initial_states_hash}) -> {out}"
+    )
+    return 0
+
+
+# -- rpcl train / bench: implemented elsewhere --------------------------------------------
+def cmd_train(args: argparse.Namespace) -> int:
+    """``rpcl train``: handed to ``rpcl.train.cli_train(args)``."""
+    args.overrides = parse_overrides(args.set)
+    load_task(args.robot)  # unknown robots fail here, before the learner is imported
+    return _exit_code(_import_attr("rpcl.train", "cli_train", "train")(args))
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``rpcl bench`` / ``rpcl bench check``: handed to ``benchmarks.cli``."""
+    if args.bench_command == "check":
+        return _exit_code(_import_attr("benchmarks.cli", "cli_check", "bench check")(args))
+    return _exit_code(_import_attr("benchmarks.cli", "cli_bench", "bench")(args))
+
+
+# -- parser -------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rpcl`` (every subcommand)."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="RPCL Bench: robots, demonstrators, evaluation, training and benchmarks.",
+    )
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error instead of a message"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("robots", help="list registered robots, their tasks and demonstrators")
+    p.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        metavar="FILE",
+        help="machine-readable listing: to FILE, or stdout without FILE",
+    )
+    p.set_defaults(func=cmd_robots)
+
+    p = sub.add_parser("eval", help="evaluate a policy on the robot's fixed initial-state set")
+    p.add_argument("robot", metavar="ROBOT", help="robot or robot-variant, e.g. cartpole")
+    p.add_argument(
+        "--policy",
+        required=True,
+        metavar="NAME|CHECKPOINT",
+        help="a demonstrator name or the path of a saved checkpoint",
+    )
+    p.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=1000,
+        metavar="N",
+        help="the first N states of the fixed set (default: all 1000)",
+    )
+    p.add_argument("--json", metavar="FILE", help="write the result record to FILE")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="demonstrator parameter (JSON value), repeatable",
+    )
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("record", help="record demonstrations from training initial states")
+    p.add_argument("robot", metavar="ROBOT")
+    p.add_argument("--demonstrator", required=True, metavar="NAME")
+    p.add_argument("--episodes", type=_positive_int, required=True, metavar="N")
+    p.add_argument("--out", required=True, metavar="FILE", help="the .npz file to write")
+    p.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="training seed (task.training_rng)"
+    )
+    p.add_argument("--no-actions", action="store_true", help="keep states only")
+    p.add_argument("--set", action="append", default=[], metavar="key=value")
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("train", help="run RPCL (or --method BASELINE) and save a checkpoint")
+    p.add_argument("robot", metavar="ROBOT")
+    p.add_argument(
+        "--demonstrator",
+        metavar="NAME",
+        help="the demonstrator learned from (methods using the env reward need none)",
+    )
+    p.add_argument("--method", default="rpcl", metavar="METHOD", help="default: rpcl")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=None, metavar="E", help="training episodes"
+    )
+    p.add_argument("--out", default=None, metavar="DIR", help="checkpoint directory")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="configuration override (JSON value), repeatable; parsed into args.overrides",
+    )
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("bench", help="run a benchmark suite (resumes finished work)")
+    p.add_argument("--preset", default="quick", metavar="quick|paper", help="default: quick")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="W")
+    p.add_argument("--out", default=None, metavar="DIR", help="results directory")
+    p.set_defaults(func=cmd_bench, bench_command=None)
+    bench_sub = p.add_subparsers(dest="bench_command", metavar="check")
+    c = bench_sub.add_parser("check", help="exit non-zero where results regress")
+    c.add_argument("--against", required=True, metavar="FILE", help="reference results")
+    c.add_argument("--out", default=None, metavar="DIR", help="results directory to check")
+    return parser
+
+
+def _show_warning(message: Any, category: type, *args: Any, **kwargs: Any) -> None:
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``rpcl`` with ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: 2 for bad arguments, 0 for --help
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("once")  # e.g. a broken demonstrator: say it once
+            warnings.showwarning = _show_warning
+            return int(args.func(args))
+    except BrokenPipeError:  # `rpcl robots | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except (RobotError, ValueError) as exc:
+        if args.debug:
+            raise
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except CommandUnavailableError as exc:
+        if args.debug:
+            raise
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        if args.debug:
+            raise
+        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
