@@ -165,7 +165,8 @@ class DemonstrationSet:
         for i, traj in enumerate(self.trajectories):
             if traj.ndim != 2 or traj.shape[1] != self.initial_states.shape[1]:
                 raise RobotError(f"demonstrations: trajectory {i} has shape {traj.shape}")
-            if not np.array_equal(traj[0], self.initial_states[i]):
+            # Not bit-equal: a simulator may hold its state in float32 (MountainCarContinuous).
+            if not np.allclose(traj[0], self.initial_states[i], rtol=1e-6, atol=1e-7):
                 raise RobotError(f"demonstrations: trajectory {i} does not start at its s0")
         if self.actions is not None:
             if len(self.actions) != n:
