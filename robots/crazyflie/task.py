@@ -1,0 +1,382 @@
+"""Crazyflie landing, the paper's indoor drone test (Section 4.4) in simulation.
+
+The drone starts on the floor at ``(-1.2 ± 0.1, 0.2 ± 0.1, 0)`` m and must take off, fly to the
+origin and touch down inside the 0.25 m landing circle. The physics (mass, inertia, rotor
+geometry, thrust range, yaw-torque ratio) is in ``model.xml``; this file holds only the task:
+what is observed, how actions become rotor thrusts, where episodes start and end, the score.
+
+Action variants
+---------------
+``discrete`` (default)
+    The paper's seven actions, velocity set-points of :attr:`Crazyflie.speed` m/s: 0 stay,
+    1 +x, 2 -x, 3 +y, 4 -y, 5 +z, 6 -z.
+``continuous``
+    A velocity set-point ``(vx, vy, vz)`` in m/s, each in ``[-max_speed, max_speed]``.
+``thrust``
+    Four rotor commands in ``[0, 1]``, fractions of each actuator's thrust range (for
+    controllers that act at rotor level, such as the MPC demonstrator).
+
+In the two velocity variants the set-point is tracked by an inner loop that runs at the
+physics rate inside :meth:`Crazyflie.step` and sees the full state, as the Crazyflie's own
+on-board controller does for a velocity command: a velocity P loop gives the desired thrust
+vector, a geometric attitude controller on SO(3) (Lee, Leok & McClamroch 2010) gives the body
+torques, and the rotor mixer (built from the MJCF actuators) turns thrust and torques into the
+four rotor thrusts. Mass and inertia come from the Pinocchio model of the same MJCF.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from robots.base import ActionSpec, RobotError, StepResult
+from robots.mujoco_task import MujocoSimulator, MujocoTask, compile_spec, replicate
+
+# Replicated models, compiled once per process and batch size (as MujocoTask does).
+_REPLICAS: dict[tuple[str, int], mujoco.MjModel] = {}
+
+# The paper's seven discrete actions as unit velocity directions (world frame).
+DISCRETE_DIRECTIONS = np.array(
+    [[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+    dtype=np.float64,
+)
+ACTION_NAMES = ("stay", "+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def quat_to_rot(quat: np.ndarray) -> np.ndarray:
+    """Body-to-world rotation matrices ``(B, 3, 3)`` of quaternions ``(w, x, y, z)``."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
+
+
+def rotor_wrench_matrix(model: mujoco.MjModel) -> np.ndarray:
+    """Body-frame wrench per newton of each rotor command, read from the MJCF actuators.
+
+    Returns the ``(4, nu)`` map from rotor thrusts to ``(F_z, tau_x, tau_y, tau_z)`` about
+    the body origin: the force is the actuator gear's force part along the site axes, the
+    torque its torque part plus the lever arm of the site (``r × F``). Only the first ``nu``
+    actuators of a single-copy model are read.
+    """
+    cols = []
+    for i in range(model.nu):
+        if model.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_SITE:
+            raise RobotError(f"actuator {model.actuator(i).name!r} does not act on a site")
+        site = model.actuator_trnid[i, 0]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.site_quat[site])
+        rot = rot.reshape(3, 3)
+        force = rot @ model.actuator_gear[i, :3]
+        torque = rot @ model.actuator_gear[i, 3:] + np.cross(model.site_pos[site], force)
+        cols.append([force[2], *torque])
+    return np.array(cols).T
+
+
+class CrazyflieSimulator(MujocoSimulator):
+    """``B`` drones over one floor, with the per-episode bookkeeping landing needs.
+
+    ``airborne[i]`` records that copy ``i`` has risen above the take-off height since its
+    state was last set: a touchdown counts only after a take-off, so the start on the floor
+    is not a landing. ``set_state`` resets it from the given state.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        single: mujoco.MjModel,
+        batch_size: int,
+        takeoff_height: float,
+    ) -> None:
+        super().__init__(model, single, batch_size)
+        self.takeoff_height = takeoff_height
+        self.airborne = np.zeros(batch_size, dtype=bool)
+        # Map each foot geom to its copy; the floor is the one geom of the world body.
+        copy_of_body = np.full(model.nbody, -1)
+        for body in range(1, model.nbody):
+            jnt = model.body_jntadr[body]
+            if jnt >= 0:
+                copy_of_body[body] = model.jnt_qposadr[jnt] // self.nq
+        self.geom_copy = copy_of_body[model.geom_bodyid]
+        floors = np.flatnonzero((model.geom_bodyid == 0) & (model.geom_contype > 0))
+        if len(floors) != 1:
+            raise RobotError(f"a crazyflie batch needs exactly one floor geom, found {len(floors)}")
+        self.floor = int(floors[0])
+
+    def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
+        super().set_state(state, rows)
+        up = state[:, 2] > self.takeoff_height
+        if rows is None:
+            self.airborne[:] = up
+        else:
+            self.airborne[rows] = up[rows]
+
+    def on_floor(self) -> np.ndarray:
+        """Boolean ``(B,)``: some geom of copy ``i`` touches the floor now."""
+        touching = np.zeros(self.batch_size, dtype=bool)
+        ncon = self.data.ncon
+        if ncon:
+            pair = self.data.contact.geom[:ncon]
+            other = np.where(pair[:, 0] == self.floor, pair[:, 1], pair[:, 0])
+            hit = (pair == self.floor).any(axis=1)
+            copies = self.geom_copy[other[hit]]
+            touching[copies[copies >= 0]] = True
+        return touching
+
+
+class Crazyflie(MujocoTask):
+    """Take off, fly to the origin and land inside the 0.25 m circle (paper, Section 4.4).
+
+    Score: the distance from the origin to where the episode ended, lower is better. For a
+    touchdown that is the horizontal landing error; an episode that ends in the air (flew out
+    of the box, tipped over, time limit) is scored by its 3-D distance to the goal, so hovering
+    above the circle is never scored as a landing. Success (``reached``): touchdown after
+    take-off with the horizontal position inside the circle and the drone upright.
+    """
+
+    name = "crazyflie"
+    env_name = "Crazyflie"
+    description = "Crazyflie 2.x quadrotor: take off and land inside a 0.25 m circle at the origin"
+    model_path = Path(__file__).with_name("model.xml")
+    frame_skip = 10  # 10 x 2 ms = 20 ms control period (50 Hz); see README.md
+    required_joints = ("root",)
+    required_actuators = ("m1", "m2", "m3", "m4")
+    observation_names = ("x", "y", "z", "vx", "vy", "vz")
+    # MuJoCo order: qpos (position, quaternion w x y z), then qvel (linear velocity in the world
+    # frame, angular velocity in the body frame: MuJoCo's free-joint convention).
+    state_names = (
+        "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz",
+    )  # fmt: skip
+    speed = 0.3  # m/s, the velocity of one discrete action (a slow indoor flight)
+    max_speed = 0.5  # m/s, bound of each continuous set-point component
+    actions: ClassVar[dict[str, ActionSpec]] = {
+        "discrete": ActionSpec("discrete", n=7),
+        "continuous": ActionSpec("continuous", low=(-0.5,) * 3, high=(0.5,) * 3),
+        "thrust": ActionSpec("thrust", low=(0.0,) * 4, high=(1.0,) * 4),
+    }
+    time_limit = 1000  # control steps: 20 s
+    survival = False
+    higher_is_better = False
+    score_name = "landing distance to origin (m)"
+    score_cap = None
+    # Copies 10 m apart along y never meet: the flight box below is 6 m wide.
+    copy_spacing = (0.0, 10.0, 0.0)
+
+    # Task geometry (paper Section 4.4 and choices stated in README.md).
+    start_center = (-1.2, 0.2)
+    start_half_width = 0.1
+    goal = (0.0, 0.0, 0.0)
+    landing_radius = 0.25
+    takeoff_height = 0.05  # m above the standing height before a contact counts as touchdown
+    box_half_width = 3.0  # |x|, |y| beyond this: flew out
+    box_ceiling = 2.5  # z beyond this: flew out
+    max_tilt = np.deg2rad(60.0)  # body z axis further than this from vertical: tipped over
+
+    # Inner velocity/attitude loop (task choices, not physics; see README.md).
+    velocity_gain = np.array([3.0, 3.0, 4.0])  # 1/s, velocity error -> acceleration
+    max_tilt_command = np.deg2rad(20.0)  # bound on the commanded tilt
+    attitude_frequency = 30.0  # rad/s, natural frequency of the attitude loop
+    attitude_damping = 0.8
+
+    def __init__(self, variant: str | None = None, model_path: str | Path | None = None):
+        super().__init__(variant, model_path)
+        pin_model = self.pinocchio_model()
+        inertia = pin_model.inertias[1]
+        self.mass = float(inertia.mass)
+        self.inertia = np.array(inertia.inertia)  # about the centre of mass, body frame
+        self.com = np.array(inertia.lever)
+        self.gravity = float(-pin_model.gravity.linear[2])
+        self.mixer = rotor_wrench_matrix(self.model)  # rotor thrusts -> (F_z, tau)
+        self.unmix = np.linalg.inv(self.mixer)
+        self.thrust_low = self.model.actuator_ctrlrange[:, 0].copy()
+        self.thrust_high = self.model.actuator_ctrlrange[:, 1].copy()
+        if np.any(np.abs(self.com) > 1e-9):
+            raise RobotError("the inner loop assumes the body origin is the centre of mass")
+
+    # -- batches ------------------------------------------------------------------------
+    def copy_offsets(self, batch_size: int) -> np.ndarray:
+        offset = np.zeros((batch_size, self.model.nq))
+        offset[:, :3] = np.arange(batch_size)[:, None] * np.asarray(self.copy_spacing)
+        return offset
+
+    def replica_spec(self, batch_size: int) -> mujoco.MjSpec:
+        """``batch_size`` drones over a single floor (one plane, not one per copy).
+
+        Planes are infinite for collision: ``B`` coincident floors would give every foot ``B``
+        contacts, multiplying the ground reaction and the solver's work.
+        """
+        spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
+        for geom in list(spec.geoms):
+            if geom.name.endswith("floor") and geom.name != "floor":
+                spec.delete(geom)
+        return spec
+
+    def make_simulator(self, batch_size: int) -> CrazyflieSimulator:
+        if batch_size == 1:
+            model = self.model
+        else:
+            key = (str(self.model_path), batch_size)
+            if key not in _REPLICAS:
+                spec = self.replica_spec(batch_size)
+                _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
+            model = _REPLICAS[key]
+        sim = CrazyflieSimulator(model, self.model, batch_size, self.takeoff_height)
+        sim.offset[:] = self.copy_offsets(batch_size)
+        # Copy i's free-joint reference position must be exactly its offset, else states of
+        # different copies would not mean the same thing.
+        qpos0 = model.qpos0.reshape(batch_size, self.model.nq)
+        if not np.allclose(qpos0 - self.model.qpos0, sim.offset, atol=1e-12):
+            raise RobotError("replicated crazyflie copies are not where copy_offsets says")
+        return sim
+
+    # -- initial states -----------------------------------------------------------------
+    def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Standing level on the floor, at rest, uniform in the paper's start square."""
+        states = np.zeros((n, self.state_dim))
+        w = self.start_half_width
+        states[:, 0] = rng.uniform(self.start_center[0] - w, self.start_center[0] + w, n)
+        states[:, 1] = rng.uniform(self.start_center[1] - w, self.start_center[1] + w, n)
+        states[:, 3] = 1.0  # identity quaternion (w, x, y, z)
+        return states
+
+    def check_states(self, states: Any) -> np.ndarray:
+        arr = super().check_states(states)
+        norm = np.linalg.norm(arr[:, 3:7], axis=1)
+        if np.any(np.abs(norm - 1.0) > 1e-6):
+            raise RobotError(f"{self.name}: quaternion (qw, qx, qy, qz) must have unit norm")
+        return arr
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        return state[:, [0, 1, 2, 7, 8, 9]]
+
+    # -- control --------------------------------------------------------------------------
+    def velocity_setpoint(self, action: np.ndarray) -> np.ndarray:
+        """World-frame velocity set-points ``(B, 3)`` of a batch of discrete/continuous actions."""
+        if self.action_spec.discrete:
+            return self.speed * DISCRETE_DIRECTIONS[action]
+        return np.asarray(action, dtype=np.float64).reshape(-1, 3)
+
+    def rotor_thrusts(self, v_ref: np.ndarray, quat: np.ndarray, vel: np.ndarray,
+                      omega: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Inner loop: rotor thrusts ``(B, 4)`` in N that track velocity set-points ``v_ref``.
+
+        Parameters
+        ----------
+        v_ref, vel
+            Desired and current world-frame linear velocity, ``(B, 3)``.
+        quat
+            Attitude quaternions ``(w, x, y, z)``, ``(B, 4)``.
+        omega
+            Body-frame angular velocity, ``(B, 3)``.
+        """
+        R = quat_to_rot(quat)
+        acc = self.velocity_gain * (v_ref - vel)
+        # Bound the horizontal acceleration so that the commanded tilt stays small.
+        a_max = self.gravity * np.tan(self.max_tilt_command)
+        horiz = np.linalg.norm(acc[:, :2], axis=1, keepdims=True)
+        acc[:, :2] *= np.minimum(1.0, a_max / np.maximum(horiz, 1e-12))
+        force = self.mass * (acc + np.array([0.0, 0.0, self.gravity]))
+        force[:, 2] = np.maximum(force[:, 2], 0.1 * self.mass * self.gravity)  # never invert
+        z_des = force / np.linalg.norm(force, axis=1, keepdims=True)
+        thrust = np.einsum("bi,bi->b", force, R[:, :, 2])  # along the current body z axis
+        # Desired attitude: body z along the force, heading (yaw) held at zero.
+        y_des = np.cross(z_des, np.array([1.0, 0.0, 0.0]))
+        y_des /= np.linalg.norm(y_des, axis=1, keepdims=True)
+        x_des = np.cross(y_des, z_des)
+        R_des = np.stack([x_des, y_des, z_des], axis=2)
+        # Attitude error on SO(3): e_R = vee(R_des^T R - R^T R_des) / 2 (Lee et al. 2010).
+        E = np.einsum("bji,bjk->bik", R_des, R)
+        E = 0.5 * (E - np.swapaxes(E, 1, 2))
+        e_R = np.stack([E[:, 2, 1], E[:, 0, 2], E[:, 1, 0]], axis=1)
+        wn, zeta = self.attitude_frequency, self.attitude_damping
+        ang_acc = -(wn**2) * e_R - 2 * zeta * wn * omega
+        J = self.inertia
+        torque = ang_acc @ J.T + np.cross(omega, omega @ J.T)
+        wrench = np.concatenate([thrust[:, None], torque], axis=1)
+        return np.clip(wrench @ self.unmix.T, self.thrust_low, self.thrust_high)
+
+    def thrust_from_action(self, action: np.ndarray) -> np.ndarray:
+        """Rotor thrusts ``(B, 4)`` in N of normalised ``thrust``-variant commands."""
+        u = np.clip(np.asarray(action, dtype=np.float64).reshape(-1, 4), 0.0, 1.0)
+        return self.thrust_low + u * (self.thrust_high - self.thrust_low)
+
+    def step(self, sim: CrazyflieSimulator, action: np.ndarray) -> StepResult:
+        B = sim.batch_size
+        touched = np.zeros(B, dtype=bool)
+        tracking = self.variant != "thrust"
+        if tracking:
+            v_ref = self.velocity_setpoint(action)
+        else:
+            sim.ctrl[:] = self.thrust_from_action(action)
+        for _ in range(self.frame_skip):
+            if tracking:
+                q = sim.qpos
+                sim.ctrl[:] = self.rotor_thrusts(v_ref, q[:, 3:7], sim.qvel[:, :3], sim.qvel[:, 3:])
+            mujoco.mj_step(sim.model, sim.data)
+            z = sim.qpos[:, 2] - sim.offset[:, 2]
+            sim.airborne |= z > self.takeoff_height
+            touched |= sim.airborne & sim.on_floor()
+        state = sim.get_state()
+        pos = state[:, :3]
+        R = quat_to_rot(state[:, 3:7])
+        finite = np.all(np.isfinite(state), axis=1)
+        tipped = R[:, 2, 2] < np.cos(self.max_tilt)
+        out = np.abs(pos[:, :2]).max(axis=1) > self.box_half_width
+        out |= pos[:, 2] > self.box_ceiling
+        inside = np.hypot(pos[:, 0], pos[:, 1]) <= self.landing_radius
+        reached = touched & inside & ~tipped & finite
+        failed = ~reached & (touched | tipped | out | ~finite)
+        # The environment reward (only the AC-with-env-reward baseline sees it): a small cost of
+        # the distance to the goal every step, +10 for a landing in the circle, -10 for failure.
+        dist = np.linalg.norm(np.nan_to_num(pos) - np.asarray(self.goal), axis=1)
+        reward = -0.01 * dist + 10.0 * reached - 10.0 * failed
+        return StepResult(reward=reward, score=np.zeros(B), failed=failed, reached=reached)
+
+    # -- score and reporting ------------------------------------------------------------------
+    def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
+        """Distance to the goal where the episode ended: horizontal if the drone is down."""
+        pos = np.asarray(state, dtype=np.float64)[:, :3] - np.asarray(self.goal)
+        down = pos[:, 2] <= self.takeoff_height
+        height = np.where(down, 0.0, pos[:, 2])
+        return np.sqrt(pos[:, 0] ** 2 + pos[:, 1] ** 2 + height**2)
+
+    def landing_positions(self, final_states: np.ndarray) -> np.ndarray:
+        """Horizontal positions ``(B, 2)`` of a batch of final states (the landing markers)."""
+        return np.asarray(final_states, dtype=np.float64)[:, :2].copy()
+
+    def landing_summary(self, final_states: np.ndarray) -> dict[str, Any]:
+        """Mean landing position and spread, as the paper reports them (Section 4.4).
+
+        ``spread`` is the root-mean-square distance of the landing points from their mean;
+        ``std_xy`` the per-axis standard deviations.
+        """
+        xy = self.landing_positions(final_states)
+        mean = xy.mean(axis=0)
+        return {
+            "mean_xy": mean.tolist(),
+            "std_xy": xy.std(axis=0).tolist(),
+            "spread": float(np.sqrt(np.mean(np.sum((xy - mean) ** 2, axis=1)))),
+            "mean_distance": float(np.hypot(xy[:, 0], xy[:, 1]).mean()),
+        }
+
+    def describe(self) -> dict[str, Any]:
+        info = super().describe()
+        info.update(
+            start=f"uniform ({self.start_center[0]} ± {self.start_half_width}, "
+            f"{self.start_center[1]} ± {self.start_half_width}, 0) m, level, at rest",
+            goal=list(self.goal),
+            landing_radius_m=self.landing_radius,
+        )
+        if self.action_spec.discrete:
+            info["action_names"] = list(ACTION_NAMES)
+            info["action_speed_m_s"] = self.speed
+        return info
