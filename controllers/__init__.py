@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from importlib.metadata import entry_points
 
 from controllers.base import Demonstrator
@@ -18,14 +19,24 @@ __all__ = [
 ]
 
 
+def _load(ep) -> type[Demonstrator]:
+    try:
+        cls = ep.load()
+    except Exception as exc:
+        raise RobotError(f"demonstrator {ep.name!r} ({ep.value}) cannot be loaded: {exc}") from exc
+    if not (isinstance(cls, type) and issubclass(cls, Demonstrator)):
+        raise RobotError(f"entry point {ep.name!r} = {ep.value!r} is not a Demonstrator")
+    return cls
+
+
 def demonstrator_classes() -> dict[str, type[Demonstrator]]:
-    """Every registered demonstrator: name -> class."""
+    """Every registered demonstrator that loads: name -> class (broken ones warn)."""
     found = {}
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        cls = ep.load()
-        if not (isinstance(cls, type) and issubclass(cls, Demonstrator)):
-            raise RobotError(f"entry point {ep.name!r} = {ep.value!r} is not a Demonstrator")
-        found[ep.name] = cls
+        try:
+            found[ep.name] = _load(ep)
+        except RobotError as exc:
+            warnings.warn(str(exc), stacklevel=2)
     return dict(sorted(found.items()))
 
 
@@ -36,10 +47,10 @@ def demonstrators_for(robot: str, variant: str | None = None) -> list[str]:
 
 def load_demonstrator(name: str, task: Task, **params) -> Demonstrator:
     """Build demonstrator ``name`` for ``task``; unknown or unsuitable names raise."""
-    classes = demonstrator_classes()
-    if name not in classes:
+    eps = {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    if name not in eps:
         raise RobotError(
             f"unknown demonstrator {name!r} for {task.name!r}; "
             f"available: {', '.join(demonstrators_for(task.name)) or 'none'}"
         )
-    return classes[name](task, **params)
+    return _load(eps[name])(task, **params)

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import warnings
 from importlib.metadata import entry_points
 
 from robots.base import (
@@ -38,12 +39,21 @@ __all__ = [
 
 
 def robot_classes() -> dict[str, type[Task]]:
-    """Every registered robot: name -> Task subclass, from all installed distributions."""
+    """Every registered robot that loads: name -> Task subclass, from all installed
+    distributions. A broken entry point warns and is left out, so that one bad plug-in
+    does not hide the others."""
     found: dict[str, type[Task]] = {}
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        cls = ep.load()
+        try:
+            cls = ep.load()
+        except Exception as exc:
+            warnings.warn(f"robot {ep.name!r} ({ep.value}) cannot be loaded: {exc}", stacklevel=2)
+            continue
         if not (isinstance(cls, type) and issubclass(cls, Task)):
-            raise RobotError(f"entry point {ep.name!r} = {ep.value!r} is not a robots.Task")
+            warnings.warn(
+                f"entry point {ep.name!r} = {ep.value!r} is not a robots.Task", stacklevel=2
+            )
+            continue
         found[ep.name] = cls
     return dict(sorted(found.items()))
 

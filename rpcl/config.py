@@ -1,0 +1,240 @@
+"""Hyper-parameters of RPCL, with the paper's per-robot defaults and validation.
+
+Symbols follow the paper (Section 4 and Algorithm 1): ρ (``rho``), η (``eta``), γ
+(``gamma``), Γ (``gammas``), e (``min_episodes``), K (``reward_steps``), E (``episodes``),
+ε₁ (``reward_lr``), ε₂ (``policy_lr``), n (``n_samples``), N (``capacity``).
+
+The paper leaves several choices open (design.md, "What the paper leaves open"). Each is
+an option here with a documented default; :data:`PAPER_LITERAL` is the setting that reads
+the text as literally as it can be read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from robots import RobotError
+
+
+class ConfigError(RobotError):
+    """A hyper-parameter is out of range or unknown. The message names it."""
+
+
+@dataclass(frozen=True)
+class RPCLConfig:
+    """All settings of one training run. Every field can be overridden with ``--set``."""
+
+    # -- Algorithm 1 and eq. 6-8 ----------------------------------------------------------
+    rho: float = 0.99  # ρ: weight of the demonstration margin in eq. 6, in [0, 1)
+    eta: float = 0.99  # η: decay of ρ after every reward step (Algorithm 1, line 31)
+    gamma: float = 0.995  # γ of the policy step and of G in the first term of eq. 6
+    gammas: tuple[float, ...] = (0.9, 0.995)  # Γ of the stereo utility (eq. 3)
+    min_episodes: int = 200  # e: no stop before this episode (line 12)
+    reward_steps: int = 1  # K: φ updates per scheduled reward step (lines 24-29)
+    episodes: int = 5000  # E: maximum learning episodes (line 11)
+    reward_lr: float = 0.1  # ε₁, learning rate of φ
+    policy_lr: float = 0.01  # ε₂, learning rate of θ
+    n_samples: int = 1  # n: inventory trajectories per φ step (line 25)
+    capacity: int = 1000  # N: capacity of the inventory M (line 2)
+    policy_hidden: tuple[int, ...] = (32,)
+    reward_hidden: tuple[int, ...] = (32,)
+    reward_input: str = "state"  # "state" (eq. 1) or "state_action" (BipedalWalker, 28 inputs)
+
+    # -- what the paper leaves open -------------------------------------------------------
+    # φ optimiser: "sgd" is Algorithm 1 line 28 verbatim (φ ← φ − ε₁ ∇); "adam" rescales it.
+    reward_optimizer: str = "sgd"
+    # θ optimiser: "adam" (A2C practice) or "sgd" (line 18 verbatim: θ ← θ + ε₂ Σ ∇logπ Â).
+    policy_optimizer: str = "adam"
+    critic_lr: float = 0.01
+    critic_hidden: tuple[int, ...] = (32,)
+    # Scale of g: eq. 6 is linear in g and unbounded below, so |g| can drift. "none" (the
+    # text), "tanh" (bounded output in (-1, 1)), "weight_decay" (L2 on φ, see below).
+    reward_scale: str = "tanh"
+    reward_weight_decay: float = 0.0
+    # Reward index: "next" scores the transition s_t -> s_{t+1} with g(s_{t+1}), as G sums
+    # g(s_1..s_T); "current" uses g(s_t) as Â_t is written in Section 3.3.
+    reward_index: str = "next"
+    # Inventory: "states" stores the state sequences and recomputes G with the current φ
+    # (eq. 8 needs ∇φ G); "returns" stores G values as the pseudocode says (line 20), whose
+    # gradient with respect to φ is then zero, so eq. 8's first term vanishes.
+    inventory: str = "states"
+    # Episode ends: after a failure the value is zero ("zero") or the terminal state is
+    # absorbing and keeps earning its learned reward ("absorbing").
+    terminal: str = "zero"
+    bootstrap_truncation: bool = True  # time-limit truncation bootstraps V(s_T)
+    advantage_norm: bool = True
+    entropy_coef: float = 0.01
+    policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
+    # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
+    # "utility" stops once the learner's stereo utility under the current φ has matched the
+    # demonstrations' for ``stop_patience`` consecutive reward steps.
+    stop: str = "none"
+    stop_patience: int = 3
+    plus_rollout: str = "sample"  # θ⁺ roll-out (line 26): "sample" from π or "greedy"
+    s0: str = "sample"  # s0 of a reward step (line 25): fresh draw from the distribution
+    # Controls (issue 9): "learned" (RPCL), "constant" (+1 per step, never updated),
+    # "frozen" (random reward net, never updated), "env" (AC with the env reward).
+    reward_source: str = "learned"
+    demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
+
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def replace(self, **changes: Any) -> RPCLConfig:
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d.pop("extra")
+        return d
+
+
+_CHOICES = {
+    "reward_input": ("state", "state_action"),
+    "reward_optimizer": ("sgd", "adam"),
+    "policy_optimizer": ("sgd", "adam"),
+    "reward_scale": ("none", "tanh", "weight_decay"),
+    "reward_index": ("next", "current"),
+    "inventory": ("states", "returns"),
+    "terminal": ("zero", "absorbing"),
+    "policy_loss": ("mean", "sum"),
+    "stop": ("none", "utility"),
+    "plus_rollout": ("sample", "greedy"),
+    "s0": ("sample",),
+    "reward_source": ("learned", "constant", "frozen", "env"),
+}
+
+
+def validate(c: RPCLConfig) -> None:
+    """Raise :class:`ConfigError` naming the first out-of-range hyper-parameter."""
+
+    def bad(name: str, why: str) -> None:
+        raise ConfigError(f"hyper-parameter {name}={getattr(c, name)!r}: {why}")
+
+    if not 0.0 <= c.rho < 1.0:
+        bad("rho", "ρ must be in [0, 1)")
+    if not 0.0 < c.eta <= 1.0:
+        bad("eta", "η must be in (0, 1]")
+    if not 0.0 < c.gamma <= 1.0:
+        bad("gamma", "γ must be in (0, 1]")
+    if not c.gammas or any(not 0.0 < g <= 1.0 for g in c.gammas):
+        bad("gammas", "Γ must be a non-empty set of discount factors in (0, 1]")
+    for name in ("min_episodes",):
+        if getattr(c, name) < 0:
+            bad(name, "must be >= 0")
+    for name in ("reward_steps", "episodes", "n_samples", "capacity", "stop_patience"):
+        if getattr(c, name) < 1:
+            bad(name, "must be >= 1")
+    if c.n_samples > c.capacity:
+        bad("n_samples", f"n must not exceed the inventory capacity N={c.capacity}")
+    for name in ("reward_lr", "policy_lr", "critic_lr"):
+        if not getattr(c, name) > 0:
+            bad(name, "learning rates must be positive")
+    for name in ("reward_weight_decay", "entropy_coef"):
+        if getattr(c, name) < 0:
+            bad(name, "must be >= 0")
+    if not 0.0 <= c.demo_epsilon <= 1.0:
+        bad("demo_epsilon", "a probability must be in [0, 1]")
+    for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
+        if any(int(h) < 1 for h in getattr(c, name)):
+            bad(name, "layer sizes must be positive")
+    for name, allowed in _CHOICES.items():
+        if getattr(c, name) not in allowed:
+            bad(name, f"choose one of {list(allowed)}")
+
+
+# The paper's settings per robot (Section 4; design.md's table). Drone: e and E are not
+# given (the operator stopped at episode 279), so E = 279 and e = 0 reproduce that run.
+PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "cartpole": {},
+    "mountaincar": {"policy_hidden": (128,), "critic_hidden": (128,)},
+    "walker": {
+        "gamma": 0.99,
+        "gammas": (0.9, 0.99, 0.995),
+        "reward_steps": 200,
+        "episodes": 2000,
+        "reward_lr": 0.001,
+        "policy_lr": 0.0003,
+        "policy_hidden": (256,),
+        "critic_hidden": (256,),
+        "reward_hidden": (64, 32),
+        "reward_input": "state_action",
+    },
+    "crazyflie": {
+        "gamma": 0.99,
+        "reward_lr": 5e-5,
+        "min_episodes": 0,
+        "episodes": 279,
+    },
+}
+
+# The text read as literally as it can be (issue 9): plain gradient steps with ε₁ and ε₂
+# on the sums of Algorithm 1, unbounded reward, g(s_t) in Â_t, G values in the inventory,
+# no advantage normalisation, no entropy bonus, no bootstrap at the time limit.
+PAPER_LITERAL: dict[str, Any] = {
+    "reward_optimizer": "sgd",
+    "policy_optimizer": "sgd",
+    "reward_scale": "none",
+    "reward_index": "current",
+    "inventory": "returns",
+    "terminal": "zero",
+    "bootstrap_truncation": False,
+    "advantage_norm": False,
+    "entropy_coef": 0.0,
+    "policy_loss": "sum",
+}
+
+
+def default_config(robot: str, **overrides: Any) -> RPCLConfig:
+    """The paper's configuration for ``robot`` (by ``Task.name``), with overrides."""
+    values = dict(PAPER_DEFAULTS.get(robot, {}))
+    values.update(overrides)
+    return make_config(values)
+
+
+def make_config(values: dict[str, Any]) -> RPCLConfig:
+    known = {f.name for f in fields(RPCLConfig)} - {"extra"}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"unknown hyper-parameter(s) {unknown}; known: {sorted(known)}")
+    return RPCLConfig(**values)
+
+
+def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
+    """Parse ``key=value`` strings (``--set``) into typed values, e.g. ``gammas=0.9,0.995``."""
+    types = {f.name: f.type for f in fields(RPCLConfig)}
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep:
+            raise ConfigError(f"--set expects key=value, got {pair!r}")
+        if key == "paper_literal":
+            if raw.strip().lower() in ("1", "true", "yes"):
+                out.update(PAPER_LITERAL)
+            continue
+        if key not in types or key == "extra":
+            raise ConfigError(f"unknown hyper-parameter {key!r}; known: {sorted(types)}")
+        kind = str(types[key])
+        try:
+            if kind.startswith("tuple"):
+                parts = [p for p in raw.replace("[", "").replace("]", "").split(",") if p]
+                cast = float if "float" in kind else int
+                out[key] = tuple(cast(p) for p in parts)
+            elif kind == "bool":
+                if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError(raw)
+                out[key] = raw.lower() in ("true", "1", "yes")
+            elif kind == "int":
+                out[key] = int(raw)
+            elif kind == "float":
+                out[key] = float(raw)
+            else:
+                out[key] = raw
+        except ValueError as exc:
+            raise ConfigError(f"hyper-parameter {key}: cannot read {raw!r} as {kind}") from exc
+    return out

@@ -1,0 +1,127 @@
+"""Networks: the reward g(s|φ) (eq. 1), the policy π_θ and the critic V̂.
+
+All are small ReLU MLPs (the paper's sizes, e.g. policy 4-32-2 and reward 4-32-1 on the
+cart-pole). Acting runs a NumPy copy of the policy weights: at a few microseconds per
+call it keeps the simulator, not the network, the cost of a roll-out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from robots import ActionSpec
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+def mlp(inputs: int, hidden: Sequence[int], outputs: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    size = inputs
+    for h in hidden:
+        layers += [nn.Linear(size, int(h)), nn.ReLU()]
+        size = int(h)
+    layers.append(nn.Linear(size, outputs))
+    return nn.Sequential(*layers)
+
+
+class RewardNet(nn.Module):
+    """``g(x|φ)`` of eq. 1, on the observation (or observation and action).
+
+    ``scale="tanh"`` bounds the output in (-1, 1); ``"none"`` leaves it linear (the text).
+    """
+
+    def __init__(self, inputs: int, hidden: Sequence[int], scale: str = "tanh") -> None:
+        super().__init__()
+        self.net = mlp(inputs, hidden, 1)
+        self.scale = scale
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = self.net(x).squeeze(-1)
+        return torch.tanh(out) if self.scale == "tanh" else out
+
+
+class Policy(nn.Module):
+    """π_θ(a|s): categorical logits for discrete actions; for continuous actions the
+    network outputs a mean and a log standard deviation per dimension (the paper's
+    2-128-2 on MountainCarContinuous), squashed into the action bounds when acting."""
+
+    def __init__(self, inputs: int, hidden: Sequence[int], action: ActionSpec) -> None:
+        super().__init__()
+        self.action = action
+        self.discrete = action.discrete
+        self.dim = action.n if action.discrete else 2 * action.shape[0]
+        self.net = mlp(inputs, hidden, self.dim)
+        if not self.discrete:
+            self.register_buffer("low", torch.tensor(action.low, dtype=torch.float32))
+            self.register_buffer("high", torch.tensor(action.high, dtype=torch.float32))
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Distribution:
+        out = self.net(obs)
+        if self.discrete:
+            return torch.distributions.Categorical(logits=out)
+        mean, log_std = out.chunk(2, dim=-1)
+        std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+        return torch.distributions.Independent(torch.distributions.Normal(mean, std), 1)
+
+    def numpy_actor(self) -> NumpyActor:
+        return NumpyActor(self)
+
+
+class NumpyActor:
+    """A frozen NumPy copy of a :class:`Policy` for fast acting (one row or a batch)."""
+
+    def __init__(self, policy: Policy) -> None:
+        linears = [m for m in policy.net if isinstance(m, nn.Linear)]
+        self.weights = [m.weight.detach().double().numpy().T.copy() for m in linears]
+        self.biases = [m.bias.detach().double().numpy().copy() for m in linears]
+        self.discrete = policy.discrete
+        if not self.discrete:
+            self.low = np.asarray(policy.action.low)
+            self.high = np.asarray(policy.action.high)
+
+    def forward(self, obs: np.ndarray) -> np.ndarray:
+        h = obs
+        last = len(self.weights) - 1
+        for i, (W, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = h @ W + b
+            if i < last:
+                np.maximum(h, 0.0, out=h)
+        return h
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Sampled actions for a batch ``(B, obs_dim)``: ``(B,)`` ints or raw ``(B, dim)``."""
+        out = self.forward(obs)
+        if self.discrete:
+            z = out - out.max(axis=1, keepdims=True)
+            p = np.exp(z)
+            p /= p.sum(axis=1, keepdims=True)
+            u = rng.random((len(p), 1))
+            return np.minimum((p.cumsum(axis=1) < u).sum(axis=1), p.shape[1] - 1)
+        mean, log_std = np.split(out, 2, axis=1)
+        std = np.exp(np.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
+        return mean + std * rng.standard_normal(mean.shape)
+
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        out = self.forward(obs)
+        if self.discrete:
+            return out.argmax(axis=1)
+        return np.split(out, 2, axis=1)[0]
+
+    def to_env(self, raw: np.ndarray) -> np.ndarray:
+        """Map a raw Gaussian sample to the action bounds (clipping, as the env would)."""
+        return raw if self.discrete else np.clip(raw, self.low, self.high)
+
+
+class Critic(nn.Module):
+    """V̂(s), the critic of the advantage actor-critic (Section 3.3)."""
+
+    def __init__(self, inputs: int, hidden: Sequence[int]) -> None:
+        super().__init__()
+        self.net = mlp(inputs, hidden, 1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs).squeeze(-1)

@@ -1,0 +1,221 @@
+"""``rpcl train``: one training run with progress, a learning curve, checkpoints and resume.
+
+This module is command-line wiring (with ``rpcl.cli`` and ``benchmarks/``, the one place
+that may import ``controllers``): it builds the demonstrator named on the command line and
+hands it to the learner as a demonstration source. The learner itself never imports it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from robots import RobotError, Task, load_task
+from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from rpcl.config import RPCLConfig, default_config, parse_overrides
+from rpcl.learner import RPCL, NonFiniteError
+from rpcl.sources import NoisyPolicy, OnlineDemonstrations
+
+# Methods that run through the shared actor-critic, as config overrides of RPCL.
+METHODS: dict[str, dict[str, Any]] = {
+    "rpcl": {},
+    "ac-env": {"reward_source": "env"},  # AC with the environment reward (Table 1)
+    "rpcl-rho0": {"rho": 0.0},  # control: no demonstrations at all
+    "constant-reward": {"reward_source": "constant"},  # control: +1 per step
+    "frozen-reward": {"reward_source": "frozen"},  # control: random reward net, never updated
+}
+
+CURVE_FIELDS = [
+    "episode",
+    "length",
+    "env_score",
+    "learned_return",
+    "demonstrations",
+    "rho",
+    "margin",
+    "actor_loss",
+    "critic_loss",
+    "reward_scale",
+    "env_steps",
+    "wall_time_s",
+]
+
+
+def build_config(task: Task, method: str, overrides: dict[str, Any]) -> RPCLConfig:
+    if method not in METHODS:
+        raise RobotError(f"unknown method {method!r}; choose one of {sorted(METHODS)}")
+    return default_config(task.name, **{**METHODS[method], **overrides})
+
+
+def make_demonstrations(task: Task, demonstrator: str | None, config: RPCLConfig, seed: int):
+    """The online demonstration source for ``demonstrator`` (None when none is needed)."""
+    needs = config.reward_source == "learned" and config.rho > 0
+    if not needs:
+        return None
+    if demonstrator is None:
+        raise RobotError("RPCL needs --demonstrator NAME (or ρ = 0)")
+    from controllers import load_demonstrator  # wiring: the learner never imports it
+
+    policy = load_demonstrator(demonstrator, task)
+    if config.demo_epsilon > 0:
+        policy = NoisyPolicy(policy, task, config.demo_epsilon, seed)
+    return OnlineDemonstrations(task, policy, demonstrator)
+
+
+def reward_scale(learner: RPCL) -> float:
+    """Mean |g| over the newest inventory trajectory (the learned reward's scale)."""
+    if not learner.inventory.items or learner.inventory.items[-1] is None:
+        return float("nan")
+    traj = learner.inventory.items[(learner.inventory.position - 1) % len(learner.inventory)]
+    with torch.no_grad():
+        return float(learner.reward(learner.reward_features(traj)).abs().mean())
+
+
+def train_run(
+    robot: str,
+    *,
+    method: str = "rpcl",
+    demonstrator: str | None = None,
+    seed: int = 0,
+    episodes: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    out: str | Path = "runs/run",
+    checkpoint_every_s: float = 120.0,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train (or resume) one run in ``out``; return its summary.
+
+    The run directory holds ``config.json``, ``curve.csv`` (one row per episode),
+    ``checkpoint.pt`` (every ``checkpoint_every_s`` seconds and at the end) and
+    ``summary.json``. A directory with a checkpoint of the same configuration resumes.
+    """
+    task = load_task(robot)
+    overrides = dict(overrides or {})
+    if episodes is not None:
+        overrides["episodes"] = episodes
+    config = build_config(task, method, overrides)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "robot": task.task_id,
+        "method": method,
+        "demonstrator": demonstrator,
+        "seed": seed,
+        "config": config.as_dict(),
+    }
+    learner = RPCL(task, config, make_demonstrations(task, demonstrator, config, seed), seed)
+    ckpt_path = out / CHECKPOINT_NAME
+    if ckpt_path.exists():
+        saved = load_checkpoint(ckpt_path)
+        if not _same_run(saved.get("meta", {}), json.loads(json.dumps(meta))):
+            raise RobotError(f"{out} holds a run with another configuration; use a new --out")
+        learner.load_state_dict(saved["learner"])
+    (out / "config.json").write_text(json.dumps(meta, indent=1))
+
+    curve_path = out / "curve.csv"
+    _truncate_curve(curve_path, learner.episode)
+    new_file = not curve_path.exists()
+    curve = curve_path.open("a", newline="")
+    writer = csv.DictWriter(curve, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+    if new_file:
+        writer.writeheader()
+
+    def checkpoint() -> None:
+        curve.flush()
+        save_checkpoint(
+            ckpt_path, {"meta": json.loads(json.dumps(meta)), "learner": learner.state_dict()}
+        )
+
+    bar = _progress(config.episodes, learner.episode, progress, f"{task.task_id} {method}")
+    start, last_ckpt = time.perf_counter(), time.perf_counter()
+
+    def on_episode(stats: dict[str, Any]) -> None:
+        nonlocal last_ckpt
+        stats["env_steps"] = learner.env_steps
+        stats["wall_time_s"] = round(time.perf_counter() - start, 3)
+        stats["reward_scale"] = reward_scale(learner) if stats["episode"] % 50 == 0 else ""
+        writer.writerow(stats)
+        if bar is not None:
+            bar.update(1)
+            if stats["episode"] % 20 == 0:
+                bar.set_postfix(
+                    learned=f"{stats['learned_return']:.2f}",
+                    demos=stats["demonstrations"],
+                    len=stats["length"],
+                )
+        if time.perf_counter() - last_ckpt > checkpoint_every_s:
+            checkpoint()
+            last_ckpt = time.perf_counter()
+
+    try:
+        result = learner.train(callback=on_episode)
+    except NonFiniteError as exc:
+        curve.close()
+        if bar is not None:
+            bar.close()
+        raise RobotError(
+            f"training diverged at episode {learner.episode}: {exc}; the last good checkpoint "
+            f"is kept in {ckpt_path}"
+        ) from exc
+    checkpoint()
+    curve.close()
+    if bar is not None:
+        bar.close()
+    summary = {**meta, **result, "wall_time_s": round(time.perf_counter() - start, 2)}
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    tmp.replace(out / "summary.json")
+    return summary
+
+
+def _same_run(saved: dict[str, Any], meta: dict[str, Any]) -> bool:
+    """Same run up to its length: E may grow on resume, nothing else may change."""
+
+    def key(m: dict[str, Any]) -> dict[str, Any]:
+        return {**m, "config": {k: v for k, v in m.get("config", {}).items() if k != "episodes"}}
+
+    return key(saved) == key(meta)
+
+
+def _truncate_curve(path: Path, episodes: int) -> None:
+    """After a resume, drop curve rows newer than the checkpoint (they will be re-run)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[: episodes + 1]))
+
+
+def _progress(total: int, initial: int, enabled: bool, desc: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="ep")
+
+
+def cli_train(args: Any) -> int:
+    """Entry of ``rpcl train`` (arguments parsed by ``rpcl.cli``)."""
+    overrides = parse_overrides(getattr(args, "set", None))
+    out = args.out or f"runs/{args.robot}-{args.method}-s{args.seed}"
+    summary = train_run(
+        args.robot,
+        method=args.method,
+        demonstrator=args.demonstrator,
+        seed=args.seed,
+        episodes=args.episodes,
+        overrides=overrides,
+        out=out,
+    )
+    print(
+        f"trained {summary['robot']} with {summary['method']} (seed {summary['seed']}): "
+        f"{summary['episodes']} episodes, {summary['env_steps']} env steps, "
+        f"{summary['demonstrations']} demonstrations, {summary['wall_time_s']} s"
+    )
+    print(f"checkpoint: {Path(out) / CHECKPOINT_NAME}")
+    return 0

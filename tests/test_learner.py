@@ -1,0 +1,202 @@
+"""The learner's loop: demonstration counts, controls, determinism, resume, divergence."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from robots import ActionSpec, RobotError, Simulator, StepResult, Task, load_task
+from rpcl.config import default_config
+from rpcl.learner import RPCL, NonFiniteError, Trajectory
+from rpcl.sources import OnlineDemonstrations
+from rpcl.utility import fibonacci, stereo_utility
+
+
+class PointSim(Simulator):
+    def __init__(self, batch_size: int) -> None:
+        self.batch_size = batch_size
+        self.state = np.zeros((batch_size, 1))
+
+    def get_state(self) -> np.ndarray:
+        return self.state.copy()
+
+    def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
+        if rows is None:
+            self.state[:] = state
+        else:
+            self.state[rows] = state[rows]
+
+
+class PointTask(Task):
+    """A 1-D walk of at most 5 steps: push left/right by 0.1, fail beyond |x| > 0.25."""
+
+    name = "point"
+    env_name = "Point"
+    observation_names = ("x",)
+    state_names = ("x",)
+    actions = {"discrete": ActionSpec("discrete", n=2)}  # noqa: RUF012
+    time_limit = 5
+    control_period = 1.0
+    survival = True
+
+    def sample_initial_states(self, rng, n):
+        return rng.uniform(-0.05, 0.05, size=(n, 1))
+
+    def make_simulator(self, batch_size):
+        return PointSim(batch_size)
+
+    def observe(self, state):
+        return state.copy()
+
+    def step(self, sim, action):
+        sim.state[:, 0] += np.where(action == 1, 0.1, -0.1)
+        failed = np.abs(sim.state[:, 0]) > 0.25
+        ones = np.ones(sim.batch_size)
+        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros_like(failed))
+
+
+class Alternate:
+    """Demonstrator that stays near 0: push towards the origin."""
+
+    def reset(self, observation, state):
+        pass
+
+    def act(self, observation, state):
+        return (observation[:, 0] < 0).astype(np.int64)
+
+
+def small_config(**kw):
+    base = {"policy_hidden": (8,), "reward_hidden": (8,), "critic_hidden": (8,)}
+    return default_config("point", **{**base, **kw})
+
+
+def test_demonstration_count_follows_the_schedule():
+    task = PointTask()
+    demos = OnlineDemonstrations(task, Alternate())
+    learner = RPCL(task, small_config(episodes=5000, min_episodes=200), demos, seed=1)
+    result = learner.train()
+    # K = 1, E = 5000: at most K x |{F_i < E}| = 20 demonstrations (Section 3.3)
+    assert result["demonstrations"] == demos.count == len(fibonacci(5000)) == 20
+    assert result["reward_updates"] == 20
+    assert learner.rho == pytest.approx(0.99 * 0.99**20)
+
+
+def test_rho_zero_uses_no_demonstrations_and_frozen_and_constant_rewards_stay_put():
+    task = PointTask()
+    demos = OnlineDemonstrations(task, Alternate())
+    learner = RPCL(task, small_config(rho=0.0, episodes=40), demos, seed=0)
+    before = [p.clone() for p in learner.reward.parameters()]
+    learner.train()
+    assert demos.count == 0 and learner.demonstrations_used == 0
+    assert learner.reward_updates > 0  # φ still moves on the first term of eq. 6
+    assert any(
+        not torch.equal(a, b) for a, b in zip(before, learner.reward.parameters(), strict=True)
+    )
+
+    frozen = RPCL(task, small_config(reward_source="frozen", episodes=40), None, seed=0)
+    before = [p.clone() for p in frozen.reward.parameters()]
+    frozen.train()
+    assert all(torch.equal(a, b) for a, b in zip(before, frozen.reward.parameters(), strict=True))
+    assert frozen.reward_updates == 0
+
+    const = RPCL(task, small_config(reward_source="constant", episodes=3), None, seed=0)
+    traj = const._episode(const.actor)
+    assert torch.equal(const.step_rewards(traj), torch.ones(traj.length))
+
+
+def test_rpcl_needs_a_demonstration_source():
+    with pytest.raises(ValueError, match="demonstration"):
+        RPCL(PointTask(), small_config(), None)
+
+
+def test_same_seed_same_numbers_and_training_never_uses_the_evaluation_set():
+    task = load_task("cartpole")
+    runs = []
+    for _ in range(2):
+        config = default_config("cartpole", episodes=8, reward_source="env")
+        learner = RPCL(task, config, None, seed=3)
+        stats = []
+        learner.train(callback=stats.append)
+        runs.append([(s["length"], s["actor_loss"]) for s in stats])
+    assert runs[0] == runs[1]
+    draws = task.training_rng(0).uniform(size=5)
+    assert not np.allclose(draws, task.evaluation_states(1)[0, :1])
+    eval_set = task.evaluation_states()
+    train_s0 = task.sample_initial_states(task.training_rng(0), 50)
+    assert not any((np.abs(eval_set - s).max(axis=1) < 1e-15).any() for s in train_s0)
+
+
+def _random_trajectories(task, learner, n):
+    out = []
+    for i in range(n):
+        rng = np.random.default_rng(i)
+        act = lambda obs, rng=rng: rng.integers(0, 2, size=1)  # noqa: E731
+        from rpcl.learner import run_episode
+
+        out.append(run_episode(task, learner.sim, act, learner.draw_s0()))
+    return out
+
+
+def test_short_cartpole_run_ranks_demonstrations_above_random():
+    from controllers import load_demonstrator
+
+    task = load_task("cartpole")
+    demo_policy = load_demonstrator("lqr-paper", task)
+    demos = OnlineDemonstrations(task, demo_policy, "lqr-paper")
+    learner = RPCL(task, default_config("cartpole", episodes=60), demos, seed=0)
+    learner.train()
+    assert learner.demonstrations_used > 0
+
+    def utility(traj: Trajectory) -> float:
+        with torch.no_grad():
+            return float(
+                stereo_utility(learner.reward(learner.reward_features(traj)), (0.9, 0.995))
+            )
+
+    demo_u = [utility(demos.demonstrate(learner.draw_s0())) for _ in range(5)]
+    rand_u = [utility(t) for t in _random_trajectories(task, learner, 5)]
+    assert min(demo_u) > max(rand_u)
+
+
+def test_train_run_resumes_to_the_same_result(tmp_path):
+    from rpcl.train import train_run
+
+    kw = {"method": "ac-env", "seed": 5, "progress": False}
+    full = train_run("cartpole", episodes=12, out=tmp_path / "full", **kw)
+    train_run("cartpole", episodes=6, out=tmp_path / "part", **kw)
+    resumed = train_run("cartpole", episodes=12, out=tmp_path / "part", **kw)
+    assert resumed["env_steps"] == full["env_steps"]
+    rows = lambda p: list(csv.DictReader(open(p / "curve.csv")))  # noqa: E731
+    a, b = rows(tmp_path / "full"), rows(tmp_path / "part")
+    assert [r["length"] for r in a] == [r["length"] for r in b]
+    assert [r["actor_loss"] for r in a] == [r["actor_loss"] for r in b]
+
+
+def test_divergence_stops_with_a_clear_message_and_keeps_the_checkpoint(tmp_path, monkeypatch):
+    from rpcl import train as train_mod
+
+    calls = {"n": 0}
+    original = RPCL.policy_step
+
+    def exploding(self, traj):
+        calls["n"] += 1
+        if calls["n"] > 4:
+            raise NonFiniteError("policy loss is not finite (nan)")
+        return original(self, traj)
+
+    monkeypatch.setattr(RPCL, "policy_step", exploding)
+    with pytest.raises(RobotError, match="diverged at episode 5"):
+        train_mod.train_run(
+            "cartpole",
+            method="ac-env",
+            episodes=10,
+            out=tmp_path,
+            progress=False,
+            checkpoint_every_s=0.0,
+        )
+    from rpcl.checkpoint import load_checkpoint
+
+    assert load_checkpoint(tmp_path)["learner"]["episode"] == 4
