@@ -1,0 +1,236 @@
+"""The Crazyflie robot: its model in both engines, open-loop hover, batching, the landing task."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import RobotError, load_task
+from robots.crazyflie.task import Crazyflie, quat_to_rot
+
+
+@pytest.fixture(scope="module")
+def task() -> Crazyflie:
+    return Crazyflie()
+
+
+def random_states(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Random MuJoCo states: position, unit quaternion (w, x, y, z), velocities."""
+    quat = rng.normal(size=(n, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return np.concatenate(
+        [rng.uniform(-1, 1, (n, 3)), quat, rng.normal(0, 1, (n, 3)), rng.normal(0, 5, (n, 3))],
+        axis=1,
+    )
+
+
+def run(task: Crazyflie, states: np.ndarray, actions: np.ndarray, steps: int):
+    """Hold one batch of actions for ``steps`` control periods; return the simulator."""
+    sim = task.make_simulator(len(states))
+    sim.set_state(states)
+    for _ in range(steps):
+        task.step(sim, actions)
+    return sim
+
+
+# -- the model ------------------------------------------------------------------------------
+def test_physical_constants_come_from_the_mjcf(task: Crazyflie) -> None:
+    """Datasheet values (README.md) as both engines read them."""
+    assert task.mass == pytest.approx(0.027)
+    assert np.diag(task.inertia) == pytest.approx([2.3951e-5, 2.3951e-5, 3.2347e-5])
+    m = task.model
+    sites = m.site_pos[m.actuator_trnid[:, 0]]
+    assert np.abs(sites[:, :2]) == pytest.approx(np.full((4, 2), 0.028))
+    assert np.hypot(sites[:, 0], sites[:, 1]) == pytest.approx(np.full(4, 0.0397), abs=2e-4)
+    # Yaw reaction per newton of thrust: km / kf, with opposite signs on the two diagonals.
+    ratio = m.actuator_gear[:, 5] / m.actuator_gear[:, 2]
+    assert np.abs(ratio) == pytest.approx(np.full(4, 7.94e-12 / 3.16e-10), rel=1e-4)
+    assert ratio.sum() == pytest.approx(0.0)
+    # Thrust-to-weight 2.25: maximum total thrust 0.596 N.
+    weight = task.mass * task.gravity
+    assert m.actuator_ctrlrange[:, 1].sum() / weight == pytest.approx(2.25, rel=1e-4)
+    assert m.actuator_ctrlrange[:, 0] == pytest.approx(np.zeros(4))
+
+
+def pinocchio_coordinates(state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio ``q``, ``v`` and the map ``T`` with ``v_pin = T v_mj`` of one MuJoCo state.
+
+    MuJoCo's free joint: quaternion (w, x, y, z), linear velocity in the world frame, angular
+    velocity in the body frame. Pinocchio's free flyer: quaternion (x, y, z, w), both
+    velocities in the body frame. Hence ``T = diag(Rᵀ, I)``.
+    """
+    qw, qx, qy, qz = state[3:7]
+    q = np.array([*state[:3], qx, qy, qz, qw])
+    R = quat_to_rot(state[None, 3:7])[0]
+    T = np.eye(6)
+    T[:3, :3] = R.T
+    return q, T @ state[7:13], T
+
+
+def test_two_engines_agree_at_random_states(task: Crazyflie) -> None:
+    """Mass matrix, bias forces and gravity of MuJoCo and Pinocchio agree to round-off.
+
+    Both engines evaluate the same rigid body exactly (no approximation in either), so any
+    difference above floating-point round-off — 1e-9 relative to the largest entry — is a
+    convention error (quaternion order, velocity frames), not a modelling one.
+
+    With ``v_pin = T v_mj``: ``M_mj = Tᵀ M_pin T`` and, since ``a_pin = T a_mj + Ṫ v_mj``,
+    ``b_mj = Tᵀ rnea(q, v_pin, Ṫ v_mj)`` with ``Ṫ = diag(-[ω]× Rᵀ, 0)``.
+    """
+    model = task.pinocchio_model()
+    data = model.createData()
+    m = task.model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    for state in random_states(rng, 20):
+        d.qpos[:], d.qvel[:] = state[:7], state[7:]
+        mujoco.mj_forward(m, d)
+        M_mj = np.zeros((6, 6))
+        mujoco.mj_fullM(m, d, M_mj)  # MuJoCo 4 signature (m, d, dst)
+        q, v, T = pinocchio_coordinates(state)
+        M_pin = pin.crba(model, data, q)
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        assert np.allclose(M_mj, T.T @ M_pin @ T, rtol=0, atol=1e-9 * np.abs(M_mj).max())
+        omega = state[10:13]
+        R = T[:3, :3].T
+        T_dot = np.zeros((6, 6))
+        T_dot[:3, :3] = -pin.skew(omega) @ R.T
+        bias = T.T @ pin.rnea(model, data, q, v, T_dot @ state[7:])
+        assert np.allclose(d.qfrc_bias, bias, rtol=0, atol=1e-9 * np.abs(bias).max())
+        gravity = T.T @ pin.computeGeneralizedGravity(model, data, q)
+        d.qvel[:] = 0
+        mujoco.mj_forward(m, d)
+        assert np.allclose(d.qfrc_bias, gravity, rtol=0, atol=1e-12)
+        assert gravity[2] == pytest.approx(task.mass * task.gravity)
+
+
+def test_open_loop_hover_at_the_predicted_thrust() -> None:
+    """Each rotor at m·g/4 (m, g from the Pinocchio model) holds the drone still.
+
+    Tolerance: 1 µm after 1 s. A thrust error of 0.1 % would drift 0.5 · 0.001 g · (1 s)² ≈
+    5 mm, and a rotor-position or yaw-sign error would tip or spin it: either fails.
+    """
+    task = Crazyflie("thrust")
+    model = task.pinocchio_model()
+    weight = model.inertias[1].mass * -model.gravity.linear[2]
+    low, high = task.model.actuator_ctrlrange.T
+    command = (weight / 4 - low) / (high - low)
+    state = task.sample_initial_states(np.random.default_rng(1), 1)
+    state[0, 2] = 0.5  # in the air, far from the floor
+    steps = round(1.0 / task.control_period)
+    sim = run(task, state, command[None, :], steps)
+    end = sim.get_state()[0]
+    assert np.linalg.norm(end[:3] - state[0, :3]) < 1e-6
+    assert np.linalg.norm(end[7:]) < 1e-6
+    # Control: 1 % more thrust must climb measurably (the test can fail).
+    sim = run(task, state, (1.01 * command)[None, :], steps)
+    assert sim.get_state()[0, 2] - 0.5 > 1e-3
+
+
+# -- batching ----------------------------------------------------------------------------------
+def test_batched_copies_match_a_single_copy(task: Crazyflie) -> None:
+    """B copies from the same state (take-off from the floor, flight, landing contact) evolve
+    exactly as one copy: offsets are removed from the state, copies do not interact."""
+    B = 5
+    sim = task.make_simulator(B)
+    assert np.allclose(
+        task.model.qpos0 + sim.offset, sim.model.qpos0.reshape(B, -1), rtol=0, atol=1e-12
+    )
+    assert (sim.model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE).sum() == 1  # one floor
+    assert sim.model.opt.timestep == task.model.opt.timestep
+    assert sim.model.opt.integrator == task.model.opt.integrator
+    assert np.array_equal(sim.model.opt.gravity, task.model.opt.gravity)
+    state = task.evaluation_states(1)
+    single = task.make_simulator(1)
+    sim.set_state(np.repeat(state, B, axis=0))
+    single.set_state(state)
+    plan = [5] * 30 + [1] * 20 + [6] * 60  # up, forward, down to touchdown and a rest
+    for a in plan:
+        rb = task.step(sim, np.full(B, a))
+        r1 = task.step(single, np.array([a]))
+        assert np.array_equal(rb.failed, np.repeat(r1.failed, B))
+    batched, alone = sim.get_state(), single.get_state()
+    assert alone[0, 2] < 0.01  # it did come down to the floor
+    assert np.allclose(batched, np.repeat(alone, B, axis=0), rtol=0, atol=1e-9)
+
+
+def test_start_states_and_observation(task: Crazyflie) -> None:
+    states = task.evaluation_states(200)
+    assert np.all(np.abs(states[:, 0] + 1.2) <= 0.1)
+    assert np.all(np.abs(states[:, 1] - 0.2) <= 0.1)
+    assert np.all(states[:, 2] == 0) and np.all(states[:, 3] == 1)
+    assert np.all(states[:, 7:] == 0)
+    assert states[:, 0].std() > 0.04  # uniform, not a point
+    obs = task.observe(random_states(np.random.default_rng(2), 3))
+    assert obs.shape == (3, 6)
+    with pytest.raises(RobotError, match="quaternion"):
+        bad = states[:1].copy()
+        bad[0, 3] = 2.0
+        task.check_states(bad)
+
+
+# -- the landing task ------------------------------------------------------------------------------
+def test_standing_on_the_floor_is_not_a_landing(task: Crazyflie) -> None:
+    sim = task.make_simulator(2)
+    sim.set_state(task.evaluation_states(2))
+    for _ in range(50):
+        r = task.step(sim, np.array([0, 6]))  # stay; push down
+        assert not r.failed.any() and not r.reached.any()
+
+
+def flight(task: Crazyflie, start: np.ndarray, plan: list[int]):
+    sim = task.make_simulator(1)
+    sim.set_state(start[None, :])
+    for k, a in enumerate(plan):
+        r = task.step(sim, np.array([a]))
+        if r.failed[0] or r.reached[0]:
+            return k, r, sim.get_state()[0]
+    return len(plan), r, sim.get_state()[0]
+
+
+def test_touchdown_inside_the_circle_succeeds_outside_fails(task: Crazyflie) -> None:
+    start = task.sample_initial_states(np.random.default_rng(3), 1)[0]
+    start[:2] = (0.1, -0.05)
+    k, r, end = flight(task, start, [5] * 40 + [6] * 200)
+    assert r.reached[0] and not r.failed[0] and k > 40
+    assert task.terminal_score(end[None], r.reached)[0] == pytest.approx(np.hypot(*end[:2]))
+    assert np.hypot(*end[:2]) < 0.2
+    start[:2] = (0.3, 0.0)
+    k, r, end = flight(task, start, [5] * 40 + [6] * 200)
+    assert r.failed[0] and not r.reached[0] and k > 40
+
+
+def test_flying_out_and_tipping_over_fail(task: Crazyflie) -> None:
+    start = task.sample_initial_states(np.random.default_rng(4), 1)[0]
+    start[:3] = (2.9, 0.0, 0.5)
+    k, r, _ = flight(task, start, [1] * 100)
+    assert r.failed[0] and k < 100
+    tilted = start.copy()
+    tilted[:3] = (0.0, 0.0, 1.0)
+    tilted[3:7] = (np.cos(0.6), np.sin(0.6), 0.0, 0.0)  # 69° roll
+    sim = task.make_simulator(1)
+    sim.set_state(tilted[None, :])
+    assert task.step(sim, np.array([0])).failed[0]
+
+
+def test_score_of_an_episode_that_ends_in_the_air(task: Crazyflie) -> None:
+    state = np.zeros((2, 13))
+    state[:, 3] = 1.0
+    state[0, :3] = (0.1, 0.0, 0.0)  # landed 0.1 m away
+    state[1, :3] = (0.0, 0.0, 0.5)  # hovering above the goal when time ran out
+    score = task.terminal_score(state, np.array([True, False]))
+    assert score == pytest.approx([0.1, 0.5])
+    assert task.higher_is_better is False
+    assert task.time_limit * task.control_period == pytest.approx(20.0)
+
+
+def test_continuous_set_point_is_tracked() -> None:
+    task = load_task("crazyflie-continuous")
+    start = task.evaluation_states(1)
+    start[0, 2] = 0.5
+    sim = run(task, start, np.array([[0.2, -0.1, 0.05]]), 100)
+    vel = sim.get_state()[0, 7:10]
+    assert vel == pytest.approx([0.2, -0.1, 0.05], abs=5e-3)
+    assert quat_to_rot(sim.get_state()[:, 3:7])[0, 2, 2] > 0.99  # nearly level in cruise
