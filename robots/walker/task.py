@@ -171,10 +171,8 @@ class Walker(MujocoTask):
         return sim
 
     def pinocchio_model(self) -> Any:
-        """Pinocchio's model of walker.xml (the edits of :meth:`load_spec` are visual only)."""
-        import pinocchio as pin
-
-        return pin.buildModelFromMJCF(str(self.model_path))
+        """Pinocchio's model of the unedited walker.xml: :meth:`load_spec` edits visuals only."""
+        return super().pinocchio_model()
 
     # -- initial states ---------------------------------------------------------------
     def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
