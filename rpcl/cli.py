@@ -192,8 +192,8 @@ def load_named_demonstrator(name: str, task: Task, params: dict[str, Any]) -> An
     """Build demonstrator ``name`` for ``task`` with ``params``; bad names/params raise."""
     from controllers import demonstrator_classes, load_demonstrator
 
-    classes = demonstrator_classes()
-    if name in classes and params:
+    classes = demonstrator_classes() if params else {}  # loading all is slow: only if needed
+    if name in classes:
         try:
             inspect.signature(classes[name]).bind(task, **params)
         except TypeError as exc:

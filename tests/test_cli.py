@@ -1,0 +1,211 @@
+"""The ``rpcl`` command line: eval's JSON record, and the train / bench hand-offs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers import load_demonstrator
+from robots import RobotError, load_task
+from rpcl.cli import parse_overrides
+from rpcl.evaluation import evaluate
+
+DESIGN_FIELDS = {
+    "robot",
+    "policy",
+    "n_episodes",
+    "initial_states",
+    "score_mean",
+    "score_std",
+    "scores",
+    "success_rate",
+}
+
+
+def test_eval_writes_the_design_json(run_cli, tmp_path, cartpole):
+    path = tmp_path / "eval.json"
+    rc, out, err = run_cli(
+        "eval", "cartpole", "--policy", "lqr-paper", "--episodes", "25", "--json", path
+    )
+    assert rc == 0, err
+    record = json.loads(path.read_text())
+    assert DESIGN_FIELDS <= set(record)
+    assert record["robot"] == "cartpole" and record["policy"] == "lqr-paper"
+    assert record["n_episodes"] == 25 and len(record["scores"]) == 25
+    assert record["initial_states"] == cartpole.evaluation_hash(25)
+    direct = evaluate(cartpole, load_demonstrator("lqr-paper", cartpole), 25)
+    assert record["scores"] == direct.scores.tolist()  # in the set's order
+    assert record["score_mean"] == pytest.approx(np.mean(direct.scores))
+    assert record["score_std"] == pytest.approx(np.std(direct.scores))
+    assert record["success_rate"] == pytest.approx(np.mean(direct.success))
+    assert record["policy_params"]["K"] == [-0.9299, -2.0221, 32.3251, 11.0069]
+    # The printed table: mean ± std, median, success rate, wall time, the hash.
+    assert f"{record['score_mean']:.2f} ± {record['score_std']:.2f}" in out
+    assert "median" in out and "success rate" in out and "wall time" in out
+    assert cartpole.evaluation_hash(25) in out
+    assert not path.with_name("eval.json.tmp").exists()
+
+
+def test_eval_demonstrator_parameters(run_cli, tmp_path):
+    path = tmp_path / "e.json"
+    rc, _, err = run_cli(
+        "eval", "cartpole-continuous", "--policy", "lqr", "--episodes", "3", "--json", path,
+        "--set", "r=5", "--set", "q_weights=[1, 10, 1, 1]",
+    )  # fmt: skip
+    assert rc == 0, err
+    record = json.loads(path.read_text())
+    assert record["robot"] == "cartpole-continuous"
+    assert record["policy_params"]["R"] == 5.0 and record["policy_params"]["Q"] == [1, 10, 1, 1]
+
+
+def test_parse_overrides():
+    assert parse_overrides(["a=1", "b=0.5", "c=true", "d=[1,2]", "e=adam", "f="]) == {
+        "a": 1,
+        "b": 0.5,
+        "c": True,
+        "d": [1, 2],
+        "e": "adam",
+        "f": "",
+    }
+    with pytest.raises(ValueError, match="key=value"):
+        parse_overrides(["=3"])
+
+
+class ConstantPolicy:
+    name = "constant-right"
+
+    def reset(self, observation, state):
+        pass
+
+    def act(self, observation, state):
+        return np.ones(len(observation), dtype=np.int64)
+
+
+def test_eval_checkpoint(run_cli, tmp_path, monkeypatch):
+    ckpt = tmp_path / "run"
+    ckpt.mkdir()
+    seen = {}
+
+    def load_policy(path, task):
+        seen["path"], seen["task"] = Path(path), task.task_id
+        return ConstantPolicy()
+
+    monkeypatch.setitem(
+        sys.modules, "rpcl.checkpoint", types.SimpleNamespace(load_policy=load_policy)
+    )
+    out = tmp_path / "c.json"
+    rc, _, err = run_cli("eval", "cartpole", "--policy", ckpt, "--episodes", "4", "--json", out)
+    assert rc == 0, err
+    assert seen == {"path": ckpt, "task": "cartpole"}
+    record = json.loads(out.read_text())
+    assert record["policy"] == "constant-right"
+    assert all(s < 100 for s in record["scores"])  # always pushing right falls fast
+    rc, _, err = run_cli("eval", "cartpole", "--policy", ckpt, "--set", "a=1")
+    assert rc == 2 and "checkpoint" in err
+
+
+def test_eval_checkpoint_errors(run_cli, tmp_path, monkeypatch):
+    ckpt = tmp_path / "ckpt.pt"
+    ckpt.write_bytes(b"")
+
+    def refuse(path, task):
+        raise RobotError(f"checkpoint {path} was trained on 'mountaincar'")
+
+    monkeypatch.setitem(sys.modules, "rpcl.checkpoint", types.SimpleNamespace(load_policy=refuse))
+    rc, _, err = run_cli("eval", "cartpole", "--policy", ckpt)
+    assert rc == 2 and "trained on 'mountaincar'" in err
+    monkeypatch.setitem(sys.modules, "rpcl.checkpoint", None)  # module missing
+    rc, out, err = run_cli("eval", "cartpole", "--policy", ckpt)
+    assert rc == 1 and "rpcl.checkpoint is not installed" in err and out == ""
+
+
+def test_train_is_handed_to_rpcl_train(run_cli, monkeypatch):
+    calls = []
+    fake = types.SimpleNamespace(cli_train=lambda args: calls.append(args) or 0)
+    monkeypatch.setitem(sys.modules, "rpcl.train", fake)
+    rc, _, err = run_cli(
+        "train", "cartpole", "--demonstrator", "lqr-paper", "--seed", "3", "--episodes", "50",
+        "--out", "runs/x", "--set", "reward_lr=0.05", "--set", "gammas=[0.9,0.99]",
+    )  # fmt: skip
+    assert rc == 0, err
+    (args,) = calls
+    assert (args.robot, args.demonstrator, args.method, args.seed) == ("cartpole", "lqr-paper",
+                                                                       "rpcl", 3)  # fmt: skip
+    assert (args.episodes, args.out) == (50, "runs/x")
+    assert args.set == ["reward_lr=0.05", "gammas=[0.9,0.99]"]
+    assert args.overrides == {"reward_lr": 0.05, "gammas": [0.9, 0.99]}
+    rc, _, _ = run_cli("train", "mountaincar", "--method", "bc", "--demonstrator", "energy")
+    assert rc == 0 and calls[-1].method == "bc"
+
+
+def test_train_errors(run_cli, monkeypatch):
+    def bad(args):
+        raise ValueError("unknown method 'nope'")
+
+    monkeypatch.setitem(sys.modules, "rpcl.train", types.SimpleNamespace(cli_train=bad))
+    rc, _, err = run_cli("train", "cartpole", "--method", "nope")
+    assert rc == 2 and "unknown method 'nope'" in err
+    rc, _, err = run_cli("train", "nosuchbot", "--demonstrator", "lqr")
+    assert rc == 2 and "unknown robot" in err
+    monkeypatch.setitem(sys.modules, "rpcl.train", None)
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr")
+    assert rc == 1 and "'rpcl train' is not available" in err
+
+
+def test_bench_is_handed_to_benchmarks_cli(run_cli, monkeypatch):
+    calls = []
+    fake = types.SimpleNamespace(
+        cli_bench=lambda args: calls.append(("bench", args)) or 0,
+        cli_check=lambda args: calls.append(("check", args)) or 3,
+    )
+    monkeypatch.setitem(sys.modules, "benchmarks.cli", fake)
+    rc, _, err = run_cli("bench", "--preset", "paper", "--backend", "ray", "--workers", "4",
+                         "--out", "results/p")  # fmt: skip
+    assert rc == 0, err
+    kind, args = calls[-1]
+    assert kind == "bench"
+    assert (args.preset, args.backend, args.workers, args.out) == ("paper", "ray", 4, "results/p")
+    rc, _, _ = run_cli("bench")
+    assert rc == 0 and (calls[-1][1].preset, calls[-1][1].backend) == ("quick", "local")
+    rc, _, _ = run_cli("bench", "check", "--against", "ref.json")
+    assert rc == 3  # the checker's exit code is passed through (a regression)
+    kind, args = calls[-1]
+    assert kind == "check" and args.against == "ref.json"
+    assert run_cli("bench", "--backend", "dask")[0] == 2
+    assert run_cli("bench", "check")[0] == 2  # --against is required
+    monkeypatch.setitem(sys.modules, "benchmarks.cli", None)
+    rc, _, err = run_cli("bench")
+    assert rc == 1 and "benchmarks.cli" in err
+
+
+def test_help_exits_0(run_cli):
+    rc, out, _ = run_cli("--help")
+    assert rc == 0 and "robots" in out and "eval" in out and "bench" in out
+
+
+def test_console_script(tmp_path):
+    """The installed ``rpcl`` entry point, in a real process (exit codes included)."""
+    exe = Path(sys.executable).with_name("rpcl")
+    if not exe.exists():
+        pytest.skip("rpcl console script not installed next to this interpreter")
+    path = tmp_path / "r.json"
+    ok = subprocess.run(
+        [exe, "eval", "mountaincar", "--policy", "energy", "--episodes", "5", "--json", path],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(path.read_text())["initial_states"] == load_task(
+        "mountaincar"
+    ).evaluation_hash(5)
+    bad = subprocess.run(
+        [exe, "eval", "nosuchbot", "--policy", "energy"], capture_output=True, text=True,
+        timeout=120,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "unknown robot 'nosuchbot'" in bad.stderr
+    assert "Traceback" not in bad.stderr
