@@ -60,14 +60,18 @@ def run_episode(
     act: Callable[[np.ndarray], np.ndarray],
     s0: np.ndarray,
 ) -> Trajectory:
-    """Roll out ``act`` (observation row -> action row) from full state ``s0`` (B = 1)."""
+    """Roll out ``act`` (observation row -> action row) from full state ``s0`` (B = 1).
+
+    ``act`` must return valid actions (the learner's actors clip to the bounds), so the
+    per-step validation of :meth:`Task.check_action` is skipped on this hot path.
+    """
     sim.set_state(s0.reshape(1, -1))
     obs = [task.observe(sim.get_state())[0]]
     actions, rewards = [], []
     failed = truncated = False
     score = 0.0
     for t in range(task.time_limit):
-        a = task.check_action(act(obs[-1][None, :]), 1)
+        a = act(obs[-1][None, :])
         result = task.step(sim, a)
         obs.append(task.observe(sim.get_state())[0])
         actions.append(a[0])
@@ -143,6 +147,9 @@ class RPCL:
             raise ValueError("RPCL with ρ > 0 needs a demonstration source")
         self.demonstrations = demonstrations
         torch.manual_seed(seed)
+        # The networks are tiny: intra-op threads only add synchronisation (and fight other
+        # runs for the cores), so one run uses one thread.
+        torch.set_num_threads(1)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
         self.s0_rng = task.training_rng(seed)
         obs_dim, spec = task.observation_dim, task.action_spec

@@ -96,11 +96,10 @@ class NumpyActor:
         """Sampled actions for a batch ``(B, obs_dim)``: ``(B,)`` ints or raw ``(B, dim)``."""
         out = self.forward(obs)
         if self.discrete:
-            z = out - out.max(axis=1, keepdims=True)
-            p = np.exp(z)
-            p /= p.sum(axis=1, keepdims=True)
-            u = rng.random((len(p), 1))
-            return np.minimum((p.cumsum(axis=1) < u).sum(axis=1), p.shape[1] - 1)
+            # Inverse-CDF sampling of softmax(out) without normalising the probabilities.
+            cdf = np.exp(out - out.max(axis=1, keepdims=True)).cumsum(axis=1)
+            u = rng.random((len(cdf), 1)) * cdf[:, -1:]
+            return np.minimum((cdf < u).sum(axis=1), cdf.shape[1] - 1)
         mean, log_std = np.split(out, 2, axis=1)
         std = np.exp(np.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
         return mean + std * rng.standard_normal(mean.shape)
