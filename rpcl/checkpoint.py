@@ -24,6 +24,19 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
+def save_snapshot(path: str | Path, learner: Any) -> None:
+    """Save only what evaluation needs (policy, config, and the reward net if any)."""
+    state = {
+        "task": learner.task.task_id,
+        "config": learner.config.as_dict(),
+        "episode": learner.episode,
+        "policy": learner.policy.state_dict(),
+    }
+    if hasattr(learner, "reward"):
+        state["reward"] = learner.reward.state_dict()
+    save_checkpoint(path, {"learner": state})
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():

@@ -17,7 +17,7 @@ from typing import Any
 import torch
 
 from robots import RobotError, Task, load_task
-from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, save_snapshot
 from rpcl.config import RPCLConfig, default_config, parse_overrides
 from rpcl.learner import RPCL, NonFiniteError
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
@@ -87,13 +87,16 @@ def train_run(
     overrides: dict[str, Any] | None = None,
     out: str | Path = "runs/run",
     checkpoint_every_s: float = 120.0,
+    snapshots: int = 10,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) one run in ``out``; return its summary.
 
     The run directory holds ``config.json``, ``curve.csv`` (one row per episode),
-    ``checkpoint.pt`` (every ``checkpoint_every_s`` seconds and at the end) and
-    ``summary.json``. A directory with a checkpoint of the same configuration resumes.
+    ``checkpoint.pt`` (every ``checkpoint_every_s`` seconds and at the end),
+    ``snapshots/episode-NNNNNN.pt`` (the policy at ``snapshots`` evenly spaced episodes, for
+    the stability analysis: final vs best policy) and ``summary.json``.
+    A directory with a checkpoint of the same configuration resumes.
     """
     task = load_task(robot)
     overrides = dict(overrides or {})
@@ -135,8 +138,12 @@ def train_run(
     bar = _progress(config.episodes, learner.episode, progress, f"{task.task_id} {method}")
     start, last_ckpt = time.perf_counter(), time.perf_counter()
 
+    snapshot_every = max(1, config.episodes // snapshots) if snapshots else 0
+
     def on_episode(stats: dict[str, Any]) -> None:
         nonlocal last_ckpt
+        if snapshot_every and stats["episode"] % snapshot_every == 0:
+            save_snapshot(out / "snapshots" / f"episode-{stats['episode']:06d}.pt", learner)
         stats["env_steps"] = learner.env_steps
         stats["wall_time_s"] = round(time.perf_counter() - start, 3)
         stats["reward_scale"] = reward_scale(learner) if stats["episode"] % 50 == 0 else ""
