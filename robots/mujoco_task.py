@@ -90,7 +90,8 @@ class MujocoSimulator(Simulator):
         self.offset = np.zeros((batch_size, self.nq))  # per-copy world offset of free joints
 
     def get_state(self) -> np.ndarray:
-        return np.concatenate([self.qpos - self.offset, self.qvel], axis=1)
+        qpos = self.qpos - self.offset if self.offset.any() else self.qpos
+        return np.concatenate((qpos, self.qvel), axis=1)
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         if rows is None:

@@ -46,24 +46,26 @@ class CartPole(MujocoTask):
     # Failure thresholds of gymnasium's CartPole (a task choice, not physics).
     x_threshold = 2.4
     theta_threshold = 12 * 2 * np.pi / 360
+    _limits = np.array([x_threshold, theta_threshold])  # on qpos = (x, θ)
     initial_half_width = 0.05  # every state component uniform in [-0.05, 0.05], as gymnasium
 
     def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
         w = self.initial_half_width
         return rng.uniform(-w, w, size=(n, self.state_dim))
 
+    _observed = np.array([0, 2, 1, 3])  # state (x, θ, ẋ, θ̇) -> observation (x, ẋ, θ, θ̇)
+
     def observe(self, state: np.ndarray) -> np.ndarray:
-        return state[:, [0, 2, 1, 3]]
+        return state[:, self._observed]
 
     def control(self, action: np.ndarray) -> np.ndarray:
         """Map a batch of actions to actuator controls, shape ``(B, 1)``."""
         if self.action_spec.discrete:
-            return np.where(action[:, None] == 1, 1.0, -1.0)
+            return 2.0 * action.reshape(-1, 1) - 1.0  # 0 -> -1 (left), 1 -> +1 (right)
         return action.reshape(-1, 1)
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
         sim.advance(self.control(action), self.frame_skip)
-        x, theta = sim.qpos[:, 0], sim.qpos[:, 1]
-        failed = (np.abs(x) > self.x_threshold) | (np.abs(theta) > self.theta_threshold)
+        failed = (np.abs(sim.qpos) > self._limits).any(axis=1)
         ones = np.ones(sim.batch_size)
         return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros_like(failed))
