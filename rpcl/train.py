@@ -17,8 +17,9 @@ from typing import Any
 import torch
 
 from robots import RobotError, Task, load_task
+from rpcl import baselines
 from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, save_snapshot
-from rpcl.config import RPCLConfig, default_config, parse_overrides
+from rpcl.config import RPCLConfig, default_config
 from rpcl.learner import RPCL, NonFiniteError
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -30,6 +31,14 @@ METHODS: dict[str, dict[str, Any]] = {
     "constant-reward": {"reward_source": "constant"},  # control: +1 per step
     "frozen-reward": {"reward_source": "frozen"},  # control: random reward net, never updated
 }
+# The IRL and imitation baselines (rpcl.baselines): their own trainers, not RPCL overrides.
+BASELINES = baselines.BASELINES
+
+
+def available_methods() -> list[str]:
+    """Every method ``train_run`` accepts: RPCL and its controls, then the baselines."""
+    return [*METHODS, *BASELINES]
+
 
 CURVE_FIELDS = [
     "episode",
@@ -48,8 +57,10 @@ CURVE_FIELDS = [
 
 
 def build_config(task: Task, method: str, overrides: dict[str, Any]) -> RPCLConfig:
+    if method in BASELINES:  # the actor-critic part; the baseline's own settings are apart
+        return baselines.baseline_config(task, method, overrides)[0]
     if method not in METHODS:
-        raise RobotError(f"unknown method {method!r}; choose one of {sorted(METHODS)}")
+        raise RobotError(f"unknown method {method!r}; choose one of {sorted(available_methods())}")
     return default_config(task.name, **{**METHODS[method], **overrides})
 
 
@@ -60,16 +71,25 @@ def make_demonstrations(task: Task, demonstrator: str | None, config: RPCLConfig
         return None
     if demonstrator is None:
         raise RobotError("RPCL needs --demonstrator NAME (or ρ = 0)")
+    return OnlineDemonstrations(
+        task, make_demonstrator(task, demonstrator, config, seed), demonstrator
+    )
+
+
+def make_demonstrator(task: Task, demonstrator: str, config: RPCLConfig, seed: int):
+    """The demonstrator policy named on the command line (degraded by ``demo_epsilon``)."""
     from controllers import load_demonstrator  # wiring: the learner never imports it
 
     policy = load_demonstrator(demonstrator, task)
     if config.demo_epsilon > 0:
         policy = NoisyPolicy(policy, task, config.demo_epsilon, seed)
-    return OnlineDemonstrations(task, policy, demonstrator)
+    return policy
 
 
 def reward_scale(learner: RPCL) -> float:
     """Mean |g| over the newest inventory trajectory (the learned reward's scale)."""
+    if not hasattr(learner, "inventory"):  # the baselines have no g
+        return float("nan")
     if not learner.inventory.items or learner.inventory.items[-1] is None:
         return float("nan")
     traj = learner.inventory.items[(learner.inventory.position - 1) % len(learner.inventory)]
@@ -102,7 +122,11 @@ def train_run(
     overrides = dict(overrides or {})
     if episodes is not None:
         overrides["episodes"] = episodes
-    config = build_config(task, method, overrides)
+    settings = None
+    if method in BASELINES:
+        config, settings = baselines.baseline_config(task, method, overrides)
+    else:
+        config = build_config(task, method, overrides)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {
@@ -112,7 +136,14 @@ def train_run(
         "seed": seed,
         "config": config.as_dict(),
     }
-    learner = RPCL(task, config, make_demonstrations(task, demonstrator, config, seed), seed)
+    if settings is not None:
+        meta["baseline"] = settings.as_dict()
+        make = (
+            (lambda: make_demonstrator(task, demonstrator, config, seed)) if demonstrator else None
+        )
+        learner = baselines.build_baseline(task, method, config, settings, make, demonstrator, seed)
+    else:
+        learner = RPCL(task, config, make_demonstrations(task, demonstrator, config, seed), seed)
     ckpt_path = out / CHECKPOINT_NAME
     if ckpt_path.exists():
         saved = load_checkpoint(ckpt_path)
@@ -208,7 +239,7 @@ def _progress(total: int, initial: int, enabled: bool, desc: str):
 
 def cli_train(args: Any) -> int:
     """Entry of ``rpcl train`` (arguments parsed by ``rpcl.cli``)."""
-    overrides = parse_overrides(getattr(args, "set", None))
+    overrides = baselines.parse_overrides(args.method, getattr(args, "set", None))
     out = args.out or f"runs/{args.robot}-{args.method}-s{args.seed}"
     summary = train_run(
         args.robot,
