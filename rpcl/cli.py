@@ -415,7 +415,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sub = p.add_subparsers(dest="bench_command", metavar="check")
     c = bench_sub.add_parser("check", help="exit non-zero where results regress")
     c.add_argument("--against", required=True, metavar="FILE", help="reference results")
-    c.add_argument("--out", default=None, metavar="DIR", help="results directory to check")
+    # SUPPRESS: `rpcl bench --out DIR check ...` keeps the DIR given before `check`.
+    c.add_argument(
+        "--out", default=argparse.SUPPRESS, metavar="DIR", help="results directory to check"
+    )
     return parser
 
 

@@ -176,7 +176,11 @@ def test_bench_is_handed_to_benchmarks_cli(run_cli, monkeypatch):
     rc, _, _ = run_cli("bench", "check", "--against", "ref.json")
     assert rc == 3  # the checker's exit code is passed through (a regression)
     kind, args = calls[-1]
-    assert kind == "check" and args.against == "ref.json"
+    assert kind == "check" and args.against == "ref.json" and args.out is None
+    run_cli("bench", "--out", "results/a", "check", "--against", "ref.json")
+    assert calls[-1][1].out == "results/a"
+    run_cli("bench", "check", "--against", "ref.json", "--out", "results/b")
+    assert calls[-1][1].out == "results/b"
     assert run_cli("bench", "--backend", "dask")[0] == 2
     assert run_cli("bench", "check")[0] == 2  # --against is required
     monkeypatch.setitem(sys.modules, "benchmarks.cli", None)
