@@ -57,9 +57,12 @@ def test_reset_to_a_given_initial_state(env_id):
     s = task.evaluation_states(7)[6]
     obs, info = env.reset(options={"initial_state": s})
     np.testing.assert_allclose(info["state"], s, rtol=0, atol=0)
-    # The simulator holds the state (float32 in gymnasium's MountainCarContinuous).
-    np.testing.assert_allclose(env.sim.get_state()[0], s, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(obs, task.observe(s[None])[0], rtol=1e-6, atol=1e-7)
+    held = env.sim.get_state()[0]
+    if env_id == "rpcl/MountainCar-continuous-v0":  # gymnasium keeps this state in float32
+        np.testing.assert_array_equal(held, s.astype(np.float32))
+    else:  # exactly the given state, bit for bit
+        np.testing.assert_array_equal(held, s)
+    np.testing.assert_array_equal(obs, task.observe(held[None])[0])
     env.close()
 
 
