@@ -1,0 +1,303 @@
+"""Figures of a suite report (matplotlib, Agg backend; each saved as PNG and PDF).
+
+* Learning curves: the training ``env_score`` per episode from each run's ``curve.csv``,
+  smoothed by a moving average, mean over seeds with a 95 % band (normal approximation
+  across seeds, ``mean ± 1.96 s.e.m.``; with two seeds it is indicative only).
+* Learned reward surface (the paper's Fig. 2): ``g(s|φ)`` of an RPCL checkpoint over two
+  observation dimensions, the others fixed (cart-pole: x vs θ; MountainCar: position vs
+  velocity), from ``checkpoint["learner"]["reward"]``.
+* Paired comparison (the paper's Fig. 3): learner vs demonstrator on 10 random initial
+  states of the fixed evaluation set.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, robot_entry
+
+# Two observation dimensions, their ranges and the values of the others (the paper's
+# Fig. 2; the ranges are the tasks' failure bounds / state bounds).
+DEFAULT_SURFACES: dict[str, dict[str, Any]] = {
+    "cartpole": {"x": "x", "y": "theta", "x_range": [-2.4, 2.4], "y_range": [-0.21, 0.21]},
+    "mountaincar": {
+        "x": "position",
+        "y": "velocity",
+        "x_range": [-1.2, 0.6],
+        "y_range": [-0.07, 0.07],
+    },
+}
+N_PAIRED = 10
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, folder: Path, name: str) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext in ("png", "pdf"):
+        path = folder / f"{name}.{ext}"
+        fig.savefig(path, dpi=130 if ext == "png" else None, bbox_inches="tight")
+        paths.append(path)
+    _plt().close(fig)
+    return paths
+
+
+def read_curve(path: Path, column: str = "env_score") -> np.ndarray:
+    """One column of a run's ``curve.csv`` as floats (empty cells skipped)."""
+    if not path.exists():
+        return np.zeros(0)
+    with path.open() as fh:
+        values = [float(r[column]) for r in csv.DictReader(fh) if r.get(column) not in ("", None)]
+    return np.asarray(values)
+
+
+def smooth(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (the first ``window - 1`` points average what exists)."""
+    if window <= 1 or len(x) == 0:
+        return x
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        lo = max(0, i + 1 - window)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def curve_band(curves: list[np.ndarray], window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and 95 % normal band across seeds of smoothed curves (cut to the shortest)."""
+    n = min(len(c) for c in curves)
+    arr = np.stack([smooth(c[:n], window) for c in curves])
+    mean = arr.mean(axis=0)
+    if len(arr) < 2:
+        return mean, mean, mean
+    half = 1.96 * arr.std(axis=0, ddof=1) / np.sqrt(len(arr))
+    return mean, mean - half, mean + half
+
+
+def _run_dir(res: Any, record: Any) -> Path | None:
+    if not record.run_dir:
+        return None
+    path = Path(record.run_dir)
+    return path if path.is_absolute() else res.out / path
+
+
+def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path]:
+    """One panel per robot, one line per method (or per RPCL variant if ``variants``)."""
+    plt = _plt()
+    robots = []
+    for r in res.robots:
+        gs = [
+            g
+            for g in res.groups.values()
+            if g.robot == r
+            and g.kind_is_train()
+            and ((g.method == "rpcl") if variants else g.variant == DEFAULT_VARIANT)
+        ]
+        if variants and len(gs) < 2:
+            continue
+        if gs:
+            robots.append((r, gs))
+    if not robots:
+        return []
+    fig, axes = plt.subplots(1, len(robots), figsize=(5 * len(robots), 3.6), squeeze=False)
+    for ax, (robot, gs) in zip(axes[0], robots, strict=True):
+        info = res.tasks[robot]
+        for g in sorted(gs, key=lambda g: (g.method != "rpcl", g.method, g.variant)):
+            curves = []
+            for rec in g.records:
+                d = _run_dir(res, rec)
+                c = read_curve(d / "curve.csv") if d else np.zeros(0)
+                if len(c):
+                    curves.append(c)
+            if not curves:
+                continue
+            window = max(1, min(50, min(len(c) for c in curves) // 20))
+            mean, lo, hi = curve_band(curves, window)
+            x = np.arange(1, len(mean) + 1)
+            label = f"{g.method} [{g.variant}]" if variants else g.method
+            (line,) = ax.plot(x, mean, label=f"{label} (n={len(curves)})", lw=1.4)
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+        demo = res.group(robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
+        if demo is not None:
+            ax.axhline(
+                demo.stats["mean"], color="k", ls="--", lw=1, label=f"{info.demonstrator} (eval)"
+            )
+        direction = "higher" if info.higher_is_better else "lower"
+        ax.set_title(robot)
+        ax.set_xlabel("training episode")
+        ax.set_ylabel(f"{info.score_name} ({direction} is better)")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.suptitle(
+        "Training env score (moving average; band: mean ± 1.96 s.e.m. across seeds)", fontsize=9
+    )
+    return _save(fig, folder, "learning_curves_variants" if variants else "learning_curves")
+
+
+def reward_grid(
+    checkpoint: Path, task: Any, spec: dict[str, Any], n: int = 60
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``g`` of a checkpoint on an ``n x n`` grid of two observation dimensions.
+
+    Parameters
+    ----------
+    checkpoint
+        A run's ``checkpoint.pt``.
+    task
+        The task (for the observation names).
+    spec
+        ``x``, ``y`` (observation names), ``x_range``, ``y_range`` and optional ``fixed``
+        (values of the other observation features; default 0).
+    """
+    import torch
+
+    from rpcl.checkpoint import load_checkpoint
+    from rpcl.config import make_config
+    from rpcl.networks import RewardNet
+
+    state = load_checkpoint(checkpoint)
+    learner = state.get("learner", state)
+    config = make_config(learner["config"])
+    weights = learner["reward"]
+    first = next(k for k in weights if k.endswith("weight"))
+    inputs = int(weights[first].shape[1])
+    net = RewardNet(inputs, config.reward_hidden, config.reward_scale)
+    net.load_state_dict(weights)
+    net.eval()
+    names = list(task.observation_names)
+    ix, iy = names.index(spec["x"]), names.index(spec["y"])
+    xs = np.linspace(*spec["x_range"], n)
+    ys = np.linspace(*spec["y_range"], n)
+    X, Y = np.meshgrid(xs, ys)
+    feats = np.zeros((n * n, inputs), dtype=np.float32)  # action features (if any): 0
+    for name, value in (spec.get("fixed") or {}).items():
+        feats[:, names.index(name)] = value
+    feats[:, ix] = X.ravel()
+    feats[:, iy] = Y.ravel()
+    with torch.no_grad():
+        Z = net(torch.as_tensor(feats)).numpy().reshape(n, n)
+    return X, Y, Z
+
+
+def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
+    """The learned reward of the first-seed RPCL run of each robot (paper's Fig. 2)."""
+    plt = _plt()
+    from robots import load_task
+
+    panels, errors = [], []
+    for robot in res.robots:
+        g = res.group(robot, "rpcl")
+        if g is None:
+            continue
+        task = load_task(robot)
+        entry = robot_entry(res.suite, robot) if res.suite else None
+        spec = dict((entry.surface if entry and entry.surface else None) or {})
+        spec = spec or dict(DEFAULT_SURFACES.get(task.name, {}))
+        if not spec:
+            names = list(task.observation_names)[:2]
+            states = task.observe(task.evaluation_states(min(1000, g.stats["n_states"])))
+            lo, hi = states[:, :2].min(axis=0), states[:, :2].max(axis=0)
+            pad = np.maximum(hi - lo, 1e-3)
+            spec = {
+                "x": names[0],
+                "y": names[1],
+                "x_range": [lo[0] - pad[0], hi[0] + pad[0]],
+                "y_range": [lo[1] - pad[1], hi[1] + pad[1]],
+            }
+        rec = g.records[0]
+        d = _run_dir(res, rec)
+        ckpt = d / "checkpoint.pt" if d else None
+        if ckpt is None or not ckpt.exists():
+            errors.append(f"{robot}: no checkpoint for the reward surface ({ckpt})")
+            continue
+        try:
+            X, Y, Z = reward_grid(ckpt, task, spec)
+        except Exception as exc:
+            errors.append(f"{robot}: reward surface failed: {exc}")
+            continue
+        panels.append((robot, rec.seed, spec, X, Y, Z))
+    if not panels:
+        return [], errors
+    fig = plt.figure(figsize=(5 * len(panels), 4.2))
+    for i, (robot, seed, spec, X, Y, Z) in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), i + 1, projection="3d")
+        ax.plot_surface(X, Y, Z, cmap="viridis", linewidth=0, antialiased=True)
+        ax.set_xlabel(spec["x"])
+        ax.set_ylabel(spec["y"])
+        ax.set_zlabel("g(s|φ)")
+        fixed = ", ".join(f"{k}={v:g}" for k, v in (spec.get("fixed") or {}).items())
+        ax.set_title(
+            f"{robot}: learned reward (seed {seed})\nothers fixed at {fixed or '0'}", fontsize=8
+        )
+    return _save(fig, folder, "reward_surface"), errors
+
+
+def paired_comparison(res: Any, folder: Path, method: str = "rpcl", seed: int = 0) -> list[Path]:
+    """Learner vs demonstrator on ``N_PAIRED`` random states of the fixed set (Fig. 3)."""
+    plt = _plt()
+    panels = []
+    for robot in res.robots:
+        info = res.tasks[robot]
+        g = res.group(robot, method)
+        demo = res.group(robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
+        if g is None or demo is None or g.initial_states != demo.initial_states:
+            continue
+        panels.append((robot, info, g, demo))
+    if not panels:
+        return []
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.4), squeeze=False)
+    for ax, (robot, info, g, demo) in zip(axes[0], panels, strict=True):
+        n = g.scores.shape[1]
+        idx = np.sort(np.random.default_rng(seed).choice(n, size=min(N_PAIRED, n), replace=False))
+        pos = np.arange(len(idx))
+        ax.bar(pos - 0.2, demo.scores.mean(axis=0)[idx], 0.4, label=info.demonstrator)
+        ax.bar(pos + 0.2, g.scores.mean(axis=0)[idx], 0.4, label=f"{method} (mean of seeds)")
+        for row in g.scores:
+            ax.plot(pos + 0.2, row[idx], "k.", ms=3)
+        ax.set_xticks(pos, [str(i) for i in idx], fontsize=7)
+        ax.set_xlabel("initial state (index in the fixed evaluation set)")
+        direction = "higher" if info.higher_is_better else "lower"
+        ax.set_ylabel(f"{info.score_name} ({direction} is better)")
+        ax.set_title(robot)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{method} vs demonstrator on {N_PAIRED} random initial states", fontsize=9)
+    return _save(fig, folder, "paired_comparison")
+
+
+def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[str]]:
+    """Every figure; a figure that fails is reported, never fatal."""
+    out: dict[str, list[Path]] = {}
+    errors: list[str] = []
+    jobs = [
+        ("Learning curves", lambda: learning_curves(res, folder)),
+        ("Learning curves of RPCL variants", lambda: learning_curves(res, folder, True)),
+        ("Paired comparison with the demonstrator", lambda: paired_comparison(res, folder)),
+    ]
+    for title, fn in jobs:
+        try:
+            paths = fn()
+        except Exception as exc:
+            errors.append(f"{title}: {type(exc).__name__}: {exc}")
+            continue
+        if paths:
+            out[title] = paths
+    try:
+        paths, errs = reward_surfaces(res, folder)
+        errors += errs
+        if paths:
+            out["Learned reward surface"] = paths
+    except Exception as exc:
+        errors.append(f"Learned reward surface: {type(exc).__name__}: {exc}")
+    return out, errors

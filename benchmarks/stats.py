@@ -1,0 +1,211 @@
+"""Statistics of the tables: mean ± std (the paper's), IQM with a stratified-bootstrap
+interval, and the paired win rate against the demonstrator.
+
+The interquartile mean and the stratified bootstrap follow Agarwal, Schwarzer, Castro,
+Courville and Bellemare, "Deep Reinforcement Learning at the Edge of the Statistical
+Precipice", NeurIPS 2021 (the ``rliable`` library). ``rliable.library`` does not import
+here (its ``arch`` dependency fails with this pandas/numpy 2), so both are implemented
+below with rliable's definitions: IQM is the 25 %-trimmed mean of all scores
+(``rliable.metrics.aggregate_iqm``), and a bootstrap replicate resamples, with replacement,
+*within each stratum independently*, keeping every stratum's size (rliable's
+``StratifiedBootstrap``); the interval is the percentile interval of the replicates.
+
+What the strata are
+-------------------
+A table cell pools ``S`` seeds x ``N`` initial states. The strata are the seeds: a
+replicate redraws the ``N`` evaluation states of each seed (the states are a sample of the
+task's initial-state distribution; the seeds are the runs that were trained). The interval
+therefore measures how much the IQM depends on the evaluation sample given the trained
+runs; seed-to-seed spread is reported beside it as the per-seed means and their std,
+which with two or five seeds says more than any bootstrap over seeds could.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+DEFAULT_REPS = 2000
+DEFAULT_CONFIDENCE = 0.95
+
+
+def iqm(scores: np.ndarray | Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50 % of all scores (25 % trimmed each end).
+
+    Same definition as ``scipy.stats.trim_mean(x, 0.25)`` and rliable's ``aggregate_iqm``:
+    ``int(0.25 * n)`` values are cut from each end of the sorted scores.
+    """
+    x = np.sort(np.asarray(scores, dtype=np.float64).ravel())
+    if x.size == 0:
+        return float("nan")
+    cut = int(0.25 * x.size)
+    return float(x[cut : x.size - cut].mean())
+
+
+def _iqm_rows(rows: np.ndarray) -> np.ndarray:
+    """IQM of every row (a partial sort: only the two cut ranks need to be in place)."""
+    n = rows.shape[1]
+    cut = int(0.25 * n)
+    if n - 2 * cut <= 0:
+        return np.full(rows.shape[0], np.nan)
+    part = np.partition(rows, (cut, n - cut - 1), axis=1)
+    return part[:, cut : n - cut].mean(axis=1)
+
+
+def stratified_bootstrap_ci(
+    strata: Sequence[np.ndarray],
+    statistic: Callable[[np.ndarray], float] | str = "iqm",
+    *,
+    reps: int = DEFAULT_REPS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile interval of ``statistic`` under the stratified bootstrap.
+
+    Parameters
+    ----------
+    strata
+        One array of scores per stratum (e.g. per seed). Each replicate draws, for every
+        stratum independently, as many scores as it has, with replacement, then applies
+        ``statistic`` to all of them pooled.
+    statistic
+        ``"iqm"``, ``"mean"``, ``"median"`` or a function of a 1-D array.
+    reps
+        Number of bootstrap replicates.
+    confidence
+        Coverage of the interval (0.95: the 2.5 % and 97.5 % percentiles).
+    seed
+        Seed of the resampling (results are reproducible).
+
+    Returns
+    -------
+    tuple of float
+        ``(low, high)``.
+    """
+    arrays = [np.asarray(s, dtype=np.float64).ravel() for s in strata]
+    arrays = [a for a in arrays if a.size]
+    if not arrays:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    values = np.empty(reps)
+    chunk = max(1, min(reps, 4_000_000 // max(1, sum(a.size for a in arrays))))
+    for start in range(0, reps, chunk):
+        r = min(chunk, reps - start)
+        parts = [a[rng.integers(0, a.size, size=(r, a.size))] for a in arrays]
+        sample = np.concatenate(parts, axis=1)
+        if statistic == "iqm":
+            values[start : start + r] = _iqm_rows(sample)
+        elif statistic == "mean":
+            values[start : start + r] = sample.mean(axis=1)
+        elif statistic == "median":
+            values[start : start + r] = np.median(sample, axis=1)
+        elif callable(statistic):
+            values[start : start + r] = [statistic(row) for row in sample]
+        else:
+            raise ValueError(f"unknown statistic {statistic!r}")
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.quantile(values, [alpha, 1.0 - alpha])
+    return float(low), float(high)
+
+
+def paired_win_rate(
+    learner: np.ndarray, demonstrator: np.ndarray, higher_is_better: bool = True
+) -> dict[str, float]:
+    """Fractions of (seed, initial state) pairs where the learner beats the demonstrator.
+
+    Parameters
+    ----------
+    learner
+        Scores of shape ``(S, N)`` (seeds x initial states) or ``(N,)``.
+    demonstrator
+        Scores on the same ``N`` states, shape ``(N,)`` (a deterministic demonstrator) or
+        ``(S_d, N)`` (its seeds are averaged per state).
+    higher_is_better
+        Direction of the score (``Task.higher_is_better``).
+
+    Returns
+    -------
+    dict
+        ``win`` (strictly better), ``tie`` (equal) and ``loss``, summing to 1.
+    """
+    a = np.atleast_2d(np.asarray(learner, dtype=np.float64))
+    d = np.asarray(demonstrator, dtype=np.float64)
+    if d.ndim == 2:
+        d = d.mean(axis=0)
+    if a.shape[1] != d.shape[0]:
+        raise ValueError(
+            f"paired comparison needs the same initial states: learner has {a.shape[1]}, "
+            f"demonstrator {d.shape[0]}"
+        )
+    diff = (a - d[None, :]) if higher_is_better else (d[None, :] - a)
+    n = diff.size
+    return {
+        "win": float(np.count_nonzero(diff > 0) / n),
+        "tie": float(np.count_nonzero(diff == 0) / n),
+        "loss": float(np.count_nonzero(diff < 0) / n),
+    }
+
+
+def cap_share(scores: np.ndarray, cap: float | None, higher_is_better: bool = True) -> float:
+    """Share of initial states where the scores already reach the task's best possible
+    score ``cap`` (``Task.score_cap``); NaN where the task has no cap."""
+    if cap is None:
+        return float("nan")
+    x = np.asarray(scores, dtype=np.float64)
+    if x.ndim == 2:
+        x = x.mean(axis=0)
+    reached = x >= cap if higher_is_better else x <= cap
+    return float(np.mean(reached))
+
+
+def summarize(
+    scores: np.ndarray,
+    *,
+    demonstrator: np.ndarray | None = None,
+    higher_is_better: bool = True,
+    cap: float | None = None,
+    success: np.ndarray | None = None,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Every statistic of one table cell.
+
+    Parameters
+    ----------
+    scores
+        Shape ``(S, N)``: one row per seed, one column per initial state (paired order).
+    demonstrator
+        The demonstrator's scores on the same states (for the win rate), or None.
+    higher_is_better, cap
+        From the task.
+    success
+        Success flags, same shape as ``scores`` (optional).
+    """
+    x = np.atleast_2d(np.asarray(scores, dtype=np.float64))
+    lo, hi = stratified_bootstrap_ci(list(x), "iqm", reps=reps, seed=seed)
+    seed_means = x.mean(axis=1)
+    out: dict[str, Any] = {
+        "n_seeds": int(x.shape[0]),
+        "n_states": int(x.shape[1]),
+        "mean": float(x.mean()),
+        "std": float(x.std()),
+        "median": float(np.median(x)),
+        "iqm": iqm(x),
+        "iqm_low": lo,
+        "iqm_high": hi,
+        "seed_means": [float(m) for m in seed_means],
+        "seed_std": float(seed_means.std()) if len(seed_means) > 1 else 0.0,
+        "min": float(x.min()),
+        "max": float(x.max()),
+        "cap_share": cap_share(x, cap, higher_is_better),
+    }
+    if success is not None:
+        out["success_rate"] = float(np.mean(success))
+    if demonstrator is not None:
+        out.update(paired_win_rate(x, demonstrator, higher_is_better))
+        out["demo_cap_share"] = cap_share(demonstrator, cap, higher_is_better)
+        share = out["demo_cap_share"]
+        out["max_win"] = float(1.0 - share) if share == share else 1.0
+    return out
