@@ -60,8 +60,11 @@ class RobotEnv(gym.Env):
         self.steps += 1
         terminated = bool(result.failed[0] or result.reached[0])
         truncated = not terminated and self.steps >= self.task.time_limit
-        info = {"score": float(result.score[0]), "failed": bool(result.failed[0]),
-                "reached": bool(result.reached[0])}
+        info = {
+            "score": float(result.score[0]),
+            "failed": bool(result.failed[0]),
+            "reached": bool(result.reached[0]),
+        }
         return self._observation(), float(result.reward[0]), terminated, truncated, info
 
     def _observation(self) -> np.ndarray:
@@ -77,7 +80,11 @@ def register_envs() -> list[str]:
             env_id = f"rpcl/{cls.env_name}{suffix}-v0"
             task_id = name if not suffix else f"{name}{suffix}"
             if env_id not in gym.registry:
-                gym.register(env_id, entry_point=RobotEnv, kwargs={"task": task_id},
-                             disable_env_checker=False)
+                gym.register(
+                    env_id,
+                    entry_point=RobotEnv,
+                    kwargs={"task": task_id},
+                    disable_env_checker=False,
+                )
             ids.append(env_id)
     return ids
