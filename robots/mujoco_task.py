@@ -99,10 +99,12 @@ class MujocoSimulator(Simulator):
             self.qvel[:] = state[:, self.nq :]
             self.data.act[:] = 0.0
             self.data.time = 0.0
+            mujoco.mj_forward(self.model, self.data)
         else:
+            # Freezing a few rows mid-batch: the next mj_step recomputes everything derived
+            # from qpos/qvel, so a full mj_forward over every copy here would be wasted.
             self.qpos[rows] = state[rows, : self.nq] + self.offset[rows]
             self.qvel[rows] = state[rows, self.nq :]
-        mujoco.mj_forward(self.model, self.data)
 
     def advance(self, ctrl: np.ndarray, nstep: int) -> None:
         """Hold ``ctrl`` (shape ``(B, nu)``) for ``nstep`` physics steps."""
