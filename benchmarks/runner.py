@@ -610,7 +610,13 @@ class Progress:
                     observed.append((time.time() - t0) / n)
         if observed:
             return sum(observed) / len(observed)
+        # No cell of this robot yet: any robot's rate (finished cells, then running ones).
         every = [r for rs in self.rates.values() for r in rs]
+        if not every:
+            for job, t0, ep0 in self.running.values():
+                n = _episodes_done(job.run_dir) - ep0
+                if job.cell.kind == "train" and n >= 5:
+                    every.append((time.time() - t0) / n)
         return sum(every) / len(every) if every else None
 
     def remaining_s(self) -> float | None:

@@ -1,0 +1,139 @@
+"""``rpcl bench check``: expectations against a result store; degraded results fail."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.check import CheckError, check, format_outcomes, load_reference
+from benchmarks.report import write_report
+from benchmarks.store import Evaluation, ResultStore
+
+REFERENCE = """
+[meta]
+description = "test"
+
+[[expect]]
+robot = "cartpole"
+method = "rpcl"
+metric = "mean"
+op = "no-worse"
+value_of = "demonstrator:lqr-paper"
+
+[[expect]]
+robot = "cartpole"
+method = "rpcl"
+metric = "iqm"
+reference = 1000.0
+min_ratio = 0.95
+
+[[expect]]
+robot = "cartpole"
+method = "rpcl"
+metric = "win"
+op = ">="
+value = 0.3
+
+[[expect]]
+robot = "*"
+metric = "failed"
+op = "=="
+value = 0
+"""
+
+
+def _ev(scores: np.ndarray) -> Evaluation:
+    return Evaluation(
+        which="final",
+        initial_states="states-hash",
+        scores=scores,
+        lengths=scores.astype(int),
+        success=scores >= 1000,
+        summary={"higher_is_better": True},
+    )
+
+
+def fake_store(out: Path, rpcl_scores: list[np.ndarray]) -> None:
+    """A store as a suite would leave it: a demonstrator and two RPCL seeds, 10 states."""
+    demo = np.array([1000.0, 1000, 500, 600, 700, 1000, 800, 900, 1000, 400])
+    with ResultStore(out) as store:
+        store.write_cell(
+            key=("cartpole", "demonstrator:lqr-paper", "default", 0, "h"),
+            cell_id="demo",
+            kind="demonstrator",
+            status="done",
+            cell={"demonstrator": "lqr-paper"},
+            evaluations=[_ev(demo)],
+        )
+        for seed, scores in enumerate(rpcl_scores):
+            store.write_cell(
+                key=("cartpole", "rpcl", "default", seed, "h"),
+                cell_id=f"rpcl{seed}",
+                kind="train",
+                status="done",
+                cell={"demonstrator": "lqr-paper", "config": {"gammas": [0.9, 0.995]}},
+                evaluations=[_ev(scores)],
+            )
+
+
+def write_reference(tmp_path: Path) -> Path:
+    path = tmp_path / "reference.toml"
+    path.write_text(REFERENCE)
+    return path
+
+
+def test_check_passes_on_good_results(tmp_path, run_cli):
+    out = tmp_path / "results"
+    fake_store(out, [np.full(10, 1000.0), np.full(10, 1000.0)])
+    ok, outcomes = check(out, write_reference(tmp_path), reps=50)
+    assert ok, format_outcomes(outcomes)
+    rc, stdout, _ = run_cli("bench", "check", "--against", write_reference(tmp_path), "--out", out)
+    assert rc == 0, stdout
+    assert "all 4 expectations hold" in stdout
+
+
+def test_check_fails_on_degraded_results(tmp_path, run_cli):
+    out = tmp_path / "results"
+    degraded = np.array([1000.0, 20, 30, 40, 50, 60, 70, 80, 90, 100])
+    fake_store(out, [degraded, degraded])
+    ok, outcomes = check(out, write_reference(tmp_path), reps=50)
+    assert not ok
+    status = {o.expectation.index: o.passed for o in outcomes}
+    assert status == {1: False, 2: False, 3: False, 4: True}
+    rc, stdout, stderr = run_cli(
+        "bench", "check", "--against", write_reference(tmp_path), "--out", out
+    )
+    assert rc == 1
+    assert "3 of 4 expectations FAILED" in stderr
+    line = next(ln for ln in stdout.splitlines() if ln.startswith("FAIL") and "#1" in ln)
+    assert "154" in line and ">= 790" in line  # measured mean, required (demonstrator mean)
+
+
+def test_missing_results_and_bad_reference(tmp_path):
+    out = tmp_path / "results"
+    fake_store(out, [np.full(10, 1000.0)])
+    ref = tmp_path / "r.toml"
+    ref.write_text('[[expect]]\nrobot = "mountaincar"\nmethod = "rpcl"\nop = ">"\nvalue = 1\n')
+    ok, outcomes = check(out, ref, reps=20)
+    assert not ok and "no results" in outcomes[0].detail
+    ref.write_text('[[expect]]\nrobot = "cartpole"\nmetric = "mean"\n')
+    with pytest.raises(CheckError, match="exactly one of"):
+        load_reference(ref)
+    with pytest.raises(CheckError, match="no results store"):
+        check(tmp_path / "empty", write_reference(tmp_path))
+
+
+def test_report_from_a_store(tmp_path):
+    out = tmp_path / "results"
+    fake_store(out, [np.full(10, 1000.0), np.full(10, 900.0)])
+    path = write_report(out, figures=False, reps=50)
+    text = path.read_text()
+    assert "Table 1" in text and "950 ± 50" in text
+    assert "measured against `lqr-paper`" in text
+    assert "40.0 %" in text  # the demonstrator is capped on 4 of 10 states: max win 60 %
+    for name in ("table1", "table2", "table3", "ablation"):
+        for ext in ("md", "csv", "tex"):
+            assert (out / "tables" / f"{name}.{ext}").exists()
+    assert "\\pm" in (out / "tables" / "table1.tex").read_text()

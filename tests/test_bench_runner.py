@@ -1,0 +1,169 @@
+"""The suite runner: a real SIGKILL and resume, crash isolation, Ray = local."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from benchmarks.report import build_tables, collect
+from benchmarks.runner import FAULT_ENV, run_suite
+from benchmarks.store import ResultStore
+from benchmarks.suite import parse_suite
+
+TINY = """
+name = "tiny"
+seeds = [0]
+eval_states = 20
+checkpoint_every_s = 0.2
+
+[[group]]
+methods = ["ac-env"]
+
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr-paper"
+episodes = {episodes}
+"""
+
+
+def _done_count(db: Path) -> int:
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1) as conn:
+            return conn.execute("SELECT COUNT(*) FROM cells WHERE status='done'").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def _lock_free(lock: Path) -> bool:
+    import fcntl
+
+    with lock.open("a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        return True
+
+
+def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
+    episodes = 200
+    preset = tmp_path / "tiny.toml"
+    preset.write_text(TINY.format(episodes=episodes))
+    out = tmp_path / "out"
+    db = out / "results.sqlite"
+    cmd = [sys.executable, "-m", "rpcl.cli", "bench", "--preset", str(preset), "--out", str(out)]
+    cmd += ["--workers", "2"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    log = (tmp_path / "first.log").open("w")
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while _done_count(db) < 1:
+            assert proc.poll() is None, (tmp_path / "first.log").read_text()
+            assert time.time() < deadline, "no cell finished in time"
+            time.sleep(0.05)
+        run_dirs = list((out / "runs").glob("cartpole__ac-env__*"))
+        mid_training = bool(run_dirs) and (run_dirs[0] / "checkpoint.pt").exists()
+        os.kill(proc.pid, signal.SIGKILL)  # the suite process only; its workers are orphaned
+        proc.wait(10)
+    finally:
+        log.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    with ResultStore(out) as store:
+        before = {r.key: r.finished_at for r in store.records(with_scores=False)}
+    assert len(before) == 1, "exactly the finished cell is stored"
+    # The orphaned worker notices its parent is gone and exits, releasing its run dir.
+    ckpt_rows = 0
+    if run_dirs:
+        deadline = time.time() + 15
+        while not _lock_free(run_dirs[0] / ".lock"):
+            assert time.time() < deadline, "an orphaned worker kept running"
+            time.sleep(0.1)
+        ckpt_rows = sum(1 for _ in (run_dirs[0] / "curve.csv").open()) - 1 if mid_training else 0
+
+    second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr
+    assert "1 already stored" in second.stderr
+    with ResultStore(out) as store:
+        records = store.records(with_scores=False)
+        sessions = store.sessions()
+    assert len(records) == 2 and all(r.status == "done" for r in records)
+    for r in records:  # the cell finished before the kill was not re-run
+        if r.key in before:
+            assert r.finished_at == before[r.key]
+    assert [s["cells_run"] for s in sessions] == [0, 1]
+    assert sessions[0]["status"] == "running"  # killed: never closed
+    train = next(r for r in records if r.kind == "train")
+    assert train.train["episodes"] == episodes
+    with (out / train.run_dir / "curve.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["episode"]) for r in rows] == list(range(1, episodes + 1))
+    if mid_training and 0 < ckpt_rows < episodes:
+        # Resumed, not restarted: the wall clock of the curve starts again mid-way.
+        times = [float(r["wall_time_s"]) for r in rows]
+        assert any(b < a for a, b in itertools.pairwise(times))
+    assert (out / "report.md").exists()
+
+
+def test_crash_and_exception_are_recorded_and_others_finish(tmp_path, monkeypatch):
+    suite = parse_suite(
+        """
+        name = "faults"
+        eval_states = 5
+        [[robot]]
+        task = "cartpole"
+        demonstrators = ["lqr", "lqr-paper"]
+        [[robot]]
+        task = "mountaincar"
+        demonstrators = ["energy"]
+        """
+    )
+    monkeypatch.setenv(
+        FAULT_ENV, "crash:cartpole__demonstrator-lqr__*;raise:cartpole__demonstrator-lqr-paper__*"
+    )
+    stats = run_suite(suite, tmp_path, workers=2, report=False, progress=False)
+    assert (stats.done, stats.failed) == (1, 2)
+    with ResultStore(tmp_path) as store:
+        by_method = {r.method: r for r in store.records()}
+    assert by_method["demonstrator:energy"].status == "done"
+    crashed = by_method["demonstrator:lqr"]
+    assert crashed.status == "failed" and "died" in crashed.error
+    raised = by_method["demonstrator:lqr-paper"]
+    assert raised.status == "failed"
+    assert "Traceback" in raised.error and "fault injected" in raised.error
+
+
+def _table_rows(out: Path) -> list[dict]:
+    res = collect(out, reps=100)
+    rows = [row for t in build_tables(res) for row in t.csv_rows()]
+    return sorted(rows, key=lambda r: (r["table"], r["row"], r["column"]))
+
+
+def test_ray_backend_gives_the_same_table_as_local(tmp_path):
+    ray = pytest.importorskip("ray")
+    suite = parse_suite(TINY.format(episodes=3).replace("eval_states = 20", "eval_states = 10"))
+    run_suite(suite, tmp_path / "local", workers=1, report=False, progress=False)
+    try:
+        ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    except Exception as exc:  # pragma: no cover - depends on the machine
+        pytest.skip(f"ray does not start here: {exc}")
+    try:
+        stats = run_suite(
+            suite, tmp_path / "ray", backend="ray", workers=1, report=False, progress=False
+        )
+    finally:
+        ray.shutdown()
+    assert stats.done == 2 and stats.failed == 0
+    local, remote = _table_rows(tmp_path / "local"), _table_rows(tmp_path / "ray")
+    assert local and local == remote

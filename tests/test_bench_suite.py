@@ -1,0 +1,129 @@
+"""Benchmark suites: TOML parsing, cell expansion, skips with notes, hashes, presets."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmarks.suite import (
+    DEMONSTRATOR_PREFIX,
+    SuiteError,
+    expand,
+    load_suite,
+    parse_suite,
+    preset_names,
+    source_hash,
+)
+
+SUITE = """
+name = "t"
+seeds = [0, 1]
+eval_states = 20
+
+[variants]
+"gamma-0.9" = { gammas = [0.9] }
+"gamma-0.9-0.995" = { gammas = [0.9, 0.995] }
+literal = { paper_literal = true }
+
+[[group]]
+methods = ["rpcl", "ac-env"]
+
+[[group]]
+methods = ["rpcl"]
+variants = ["gamma-0.9", "gamma-0.9-0.995", "literal"]
+
+[[group]]
+methods = ["no-such-method"]
+
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr-paper"
+demonstrators = ["lqr", "energy"]
+episodes = 7
+
+[[robot]]
+task = "robot-not-installed"
+demonstrator = "x"
+episodes = 3
+"""
+
+
+def test_parse_and_expand_cells():
+    suite = parse_suite(SUITE)
+    assert suite.seeds == (0, 1)
+    assert suite.robots[0].demonstrators == ("lqr-paper", "lqr", "energy")
+    exp = expand(suite)
+    cells = {(c.robot, c.method, c.variant, c.seed): c for c in exp.cells}
+    demos = [c for c in exp.cells if c.kind == "demonstrator"]
+    assert sorted(c.method for c in demos) == [
+        DEMONSTRATOR_PREFIX + "lqr",
+        "demonstrator:lqr-paper",
+    ]
+    assert all(c.seed == 0 and c.eval_states == 20 for c in demos)
+    train = [c for c in exp.cells if c.kind == "train"]
+    # rpcl default (= gamma-0.9-0.995, an alias), ac-env, rpcl gamma-0.9, rpcl literal; 2 seeds
+    assert len(train) == 4 * 2
+    rpcl = cells[("cartpole", "rpcl", "default", 1)]
+    assert rpcl.aliases == ("gamma-0.9-0.995",)
+    assert rpcl.demonstrator == "lqr-paper" and rpcl.episodes == 7
+    assert cells[("cartpole", "ac-env", "default", 0)].demonstrator is None  # env reward
+    assert cells[("cartpole", "rpcl", "gamma-0.9", 0)].config["gammas"] == [0.9]
+    literal = cells[("cartpole", "rpcl", "literal", 0)].config
+    assert literal["reward_scale"] == "none" and literal["inventory"] == "returns"
+    notes = "\n".join(exp.notes)
+    assert "robot-not-installed" in notes and "not registered" in notes
+    assert "no-such-method" in notes
+    assert "'energy' does not drive" in notes
+    assert len({c.cell_id for c in exp.cells}) == len(exp.cells)
+
+
+def test_hash_covers_config_and_source():
+    a, b = (c for c in expand(parse_suite(SUITE)).cells if c.method == "ac-env")
+    assert a.config_hash("src1") != b.config_hash("src1")  # seeds differ
+    assert a.config_hash("src1") != a.config_hash("src2")  # code differs
+    assert a.config_hash("src1") == a.config_hash("src1")
+    h = source_hash()
+    assert len(h) == 16 and h == source_hash()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[[robot]]\ntask='cartpole'\nbogus=1", "unknown key"),
+        ("nope = 1\n[[robot]]\ntask='cartpole'", "unknown top-level"),
+        ("[[group]]\nmethods=['rpcl']\nvariants=['v']\n[[robot]]\ntask='cartpole'", "undefined"),
+        ("seeds = []\n[[robot]]\ntask='cartpole'", "seeds"),
+        ("name = 'x'", "at least one"),
+        ("[[robot]", "not valid TOML"),
+    ],
+)
+def test_bad_suites_raise(text, message):
+    with pytest.raises(SuiteError, match=message):
+        parse_suite(text)
+
+
+def test_bad_override_fails_before_running():
+    text = SUITE.replace('"gamma-0.9" = { gammas = [0.9] }', '"gamma-0.9" = { gamma = 7.0 }')
+    with pytest.raises(SuiteError, match="bad configuration"):
+        expand(parse_suite(text))
+
+
+def test_presets_parse_and_expand():
+    assert {"quick", "paper"} <= set(preset_names())
+    quick = expand(load_suite("quick"))
+    assert {c.robot for c in quick.cells} == {"cartpole", "mountaincar", "mountaincar-continuous"}
+    assert sum(c.kind == "train" for c in quick.cells) == 3 * 2 * 2
+    paper = load_suite("paper")
+    assert paper.seeds == (0, 1, 2, 3, 4) and paper.eval_states == 1000
+    cells = expand(paper).cells
+    gammas = {tuple(c.config["gammas"]) for c in cells if c.method == "rpcl"}
+    assert {(0.9,), (0.995,), (0.9, 0.995), (0.9, 0.99, 0.995)} <= gammas
+    carts = [c for c in cells if c.robot == "cartpole" and c.kind == "train"]
+    assert {c.episodes for c in carts if c.method == "rpcl"} == {5000}
+
+
+def test_preset_path_and_unknown(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(SUITE)
+    assert load_suite(str(path)).name == "t"
+    with pytest.raises(SuiteError, match="unknown preset"):
+        load_suite("no-such-preset")
