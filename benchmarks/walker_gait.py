@@ -12,55 +12,47 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from controllers.walker_gait import WalkerGait
 from robots.walker.task import Walker
+from rpcl.evaluation import rollout
 
 
 def evaluate(n_states: int = 1000, steps: int | None = None) -> dict:
-    """Roll the gait out from the first ``n_states`` evaluation states; summary figures."""
+    """Roll the gait out from the first ``n_states`` evaluation states; summary figures.
+
+    Runs through the project's evaluation harness (``rpcl.evaluation.rollout``), so the
+    figures are those ``rpcl eval walker --policy gait`` reports, plus the walking speed and
+    the effort cost (distance minus score) that the walker's requirement is stated in.
+    """
     task = Walker()
-    steps = steps or task.time_limit
     states = task.evaluation_states(n_states)
-    sim = task.make_simulator(n_states)
-    sim.set_state(states)
-    gait = WalkerGait(task)
-    gait.reset(task.observe(states), states)
-    alive = np.ones(n_states, dtype=bool)
-    alive_steps = np.zeros(n_states)
-    score, effort = np.zeros(n_states), np.zeros(n_states)
-    start = time.perf_counter()
-    for _ in range(steps):
-        state = sim.get_state()
-        action = np.where(alive[:, None], gait.act(task.observe(state), state), 0.0)
-        result = task.step(sim, action)
-        score += np.where(alive, result.score, 0.0)
-        effort += np.where(alive, np.sum(action**2, axis=1), 0.0)
-        alive_steps += alive
-        alive &= ~result.failed
-    distance = sim.get_state()[:, 1] - states[:, 1]
-    duration = steps * task.control_period
-    speed = distance / duration
-    ok = alive
+    result = rollout(task, WalkerGait(task), states, policy_name="gait", max_steps=steps)
+    duration = result.lengths * task.control_period
+    distance = result.final_states[:, 1] - states[:, 1]
+    speed = distance / np.maximum(duration, task.control_period)
+    ok = result.success
+    fast = ok & (speed >= 0.5)
     return {
         "robot": task.name,
-        "policy": gait.name,
+        "policy": "gait",
         "n_episodes": n_states,
-        "steps": steps,
-        "initial_states": task.evaluation_hash(n_states),
+        "initial_states": result.initial_states,
         "success_rate": float(ok.mean()),
+        "success_and_speed_at_least_0.5_rate": float(fast.mean()),
         "speed_mean_success": float(speed[ok].mean()) if ok.any() else float("nan"),
         "speed_min_success": float(speed[ok].min()) if ok.any() else float("nan"),
-        "success_and_fast_rate": float((ok & (speed >= 0.5)).mean()),
-        "effort_mean": float((effort / np.maximum(alive_steps, 1)).mean()),
-        "score_mean": float(score.mean()),
-        "score_std": float(score.std()),
-        "scores": [float(s) for s in score],
-        "wall_seconds": round(time.perf_counter() - start, 1),
+        "effort_cost_mean_success": float((distance - result.scores)[ok].mean())
+        if ok.any()
+        else float("nan"),
+        "fall_steps": sorted(int(n) for n in result.lengths[~ok]),
+        "score_mean": float(result.scores.mean()),
+        "score_std": float(result.scores.std()),
+        "scores": [float(s) for s in result.scores],
+        "wall_seconds": round(result.wall_time, 1),
     }
 
 

@@ -346,11 +346,14 @@ class Simbicon:
 # -- optimisation -----------------------------------------------------------------------------
 DEFAULT_SETTINGS: dict[str, Any] = {
     "seed": 0,
-    "generations": 60,
+    # (training states, generations, initial step size) per stage; each stage restarts
+    # CMA-ES from the previous stage's best. Few states make the first stage cheap while
+    # most candidates still fall; more states in the second make the gait robust to the
+    # initial perturbation (falls happen in the first seconds, when the gait starts).
+    "stages": [[4, 40, 0.15], [16, 40, 0.08]],
     "population": 16,
-    "sigma0": 0.15,
-    "training_states": 4,
-    "horizon_steps": 400,  # 10 s rollouts
+    "horizon_steps": 300,  # 7.5 s rollouts
+    "validation_states": 32,  # final choice between the stages' best and CMA-ES's mean
     "target_speed": 0.8,  # m/s; the requirement is >= 0.5 m/s on average
     "fall_penalty": 10.0,
     "speed_weight": 4.0,
@@ -418,44 +421,57 @@ def inputs_hash(task: Task, settings: dict[str, Any]) -> str:
 
 
 def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None) -> dict[str, Any]:
-    """CMA-ES over the gait parameters; returns the artifact (a JSON-able dict)."""
+    """CMA-ES over the gait parameters, in stages; returns the artifact (a JSON-able dict).
+
+    Initial states come from the task's training stream (``task.training_rng``), never from
+    the evaluation set.
+    """
     settings = {**DEFAULT_SETTINGS, **(settings or {})}
     log = log or (lambda msg: None)
-    states = task.sample_initial_states(
-        task.training_rng(settings["seed"]), settings["training_states"]
-    )
-    es = CMAES(
-        to_unit(task, start_values(task)),
-        settings["sigma0"],
-        settings["population"],
-        seed=settings["seed"],
-    )
-    best_cost, best = np.inf, start_values(task)
+    rng = task.training_rng(settings["seed"])
     start = time.perf_counter()
-    for gen in range(settings["generations"]):
-        unit = es.ask()
-        if gen == 0:
-            unit[0] = es.mean  # evaluate the starting point too
-        values = from_unit(task, unit)
-        metrics = rollout(task, values, states, settings["horizon_steps"])
+    best = start_values(task)
+    history = []
+    for stage, (n_states, generations, sigma) in enumerate(settings["stages"]):
+        states = task.sample_initial_states(rng, n_states)
+        es = CMAES(to_unit(task, best), sigma, settings["population"], seed=settings["seed"])
+        best_cost = np.inf
+        candidates = [best]
+        for gen in range(generations):
+            unit = es.ask()
+            if gen == 0:
+                unit[0] = es.mean  # evaluate the starting point too
+            values = from_unit(task, unit)
+            metrics = rollout(task, values, states, settings["horizon_steps"])
+            cost = gait_cost(task, metrics, settings)
+            es.tell(unit, cost)
+            i = int(np.argmin(cost))
+            if cost[i] < best_cost:
+                best_cost, stage_best = float(cost[i]), values[i]
+            alive = metrics["alive_steps"][i].mean() / settings["horizon_steps"]
+            seconds = settings["horizon_steps"] * task.control_period
+            speed = metrics["distance"][i].mean() / seconds
+            history.append(float(cost[i]))
+            log(
+                f"stage {stage} gen {gen:3d}  cost {cost[i]:.3f} (best {best_cost:.3f})  "
+                f"alive {alive:.2f}  speed {speed:.2f} m/s  sigma {es.sigma:.3f}  "
+                f"{time.perf_counter() - start:.0f} s"
+            )
+        candidates = [stage_best, from_unit(task, es.mean)]
+        # Keep whichever of the stage's best and the final mean does better on fresh states.
+        check = task.sample_initial_states(rng, settings["validation_states"])
+        metrics = rollout(task, np.array(candidates), check, settings["horizon_steps"])
         cost = gait_cost(task, metrics, settings)
-        es.tell(unit, cost)
-        i = int(np.argmin(cost))
-        if cost[i] < best_cost:
-            best_cost, best = float(cost[i]), values[i]
-        alive = metrics["alive_steps"][i].mean() / settings["horizon_steps"]
-        speed = metrics["distance"][i].mean() / (settings["horizon_steps"] * task.control_period)
-        log(
-            f"gen {gen:3d}  best {cost[i]:.3f} (so far {best_cost:.3f})  alive {alive:.2f}  "
-            f"speed {speed:.2f} m/s  sigma {es.sigma:.3f}  {time.perf_counter() - start:.0f} s"
-        )
+        best = candidates[int(np.argmin(cost))]
+        log(f"stage {stage}: validation cost best {cost[0]:.3f}, mean {cost[1]:.3f}")
     return {
         "artifact_version": ARTIFACT_VERSION,
         "inputs_hash": inputs_hash(task, settings),
         "settings": settings,
         "param_names": list(PARAM_NAMES),
         "params": [float(x) for x in best],
-        "cost": best_cost,
+        "validation_cost": float(cost.min()),
+        "cost_history": [round(c, 4) for c in history],
         "optimisation_seconds": round(time.perf_counter() - start, 1),
     }
 
@@ -472,12 +488,12 @@ def load_artifact(task: Task, path: Path = ARTIFACT, strict: bool = False) -> di
         PARAM_NAMES
     ):
         raise RobotError(f"{path} is from another version of the gait controller; rebuild it")
-    expected = inputs_hash(task, art["settings"])
+    expected = inputs_hash(task, DEFAULT_SETTINGS)
     if art["inputs_hash"] != expected:
         msg = (
             f"{path} was optimised for other inputs (hash {art['inputs_hash']}, now {expected}:"
-            " the model or the settings changed); rebuild with python -m controllers.walker_gait"
-            " --rebuild"
+            " walker.xml, the optimisation settings or the controller changed); rebuild it with"
+            " python -m controllers.walker_gait --rebuild"
         )
         if strict:
             raise RobotError(msg)
@@ -533,7 +549,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rebuild", action="store_true", help="re-run the optimisation")
     parser.add_argument("--out", type=Path, default=ARTIFACT)
-    parser.add_argument("--generations", type=int, default=DEFAULT_SETTINGS["generations"])
     args = parser.parse_args(argv)
     from robots.walker.task import Walker
 
@@ -542,7 +557,7 @@ def main(argv: list[str] | None = None) -> int:
         art = load_artifact(task, args.out)
         print(json.dumps(art, indent=1))
         return 0
-    art = optimise(task, {"generations": args.generations}, log=lambda m: print(m, flush=True))
+    art = optimise(task, log=lambda m: print(m, flush=True))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(art, indent=1) + "\n")
     print(f"wrote {args.out} ({art['optimisation_seconds']} s)")

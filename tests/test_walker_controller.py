@@ -139,20 +139,23 @@ def test_artifact_hash_is_checked(task, tmp_path):
         WalkerGait(task, artifact=tmp_path / "missing.json")
 
 
-def test_walks_for_one_second_without_falling(task, gait):
-    """From a few evaluation states: no fall in 1 s, forward motion, through the batch API."""
+def test_walks_without_falling_from_standing(task, gait):
+    """From a few evaluation states, through the batch API: no fall in 2 s, forward motion
+    after 1 s (the first step starts from standing), more than 0.5 m after 2 s."""
     states = task.evaluation_states(4)
     sim = task.make_simulator(len(states))
     sim.set_state(states)
     gait.reset(task.observe(states), states)
-    for _ in range(40):
+    for k in range(80):
         state = sim.get_state()
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             action = gait.act(task.observe(state), state)
         result = task.step(sim, action)
         assert not result.failed.any()
-    assert np.all(sim.get_state()[:, 1] > 0.2)
+        if k == 39:
+            assert np.all(sim.get_state()[:, 1] > 0.0)
+    assert np.all(sim.get_state()[:, 1] > 0.5)
 
 
 def test_gait_settles_into_a_periodic_cycle(task, gait):
