@@ -123,6 +123,10 @@ class Task(ABC):
     score_name: ClassVar[str] = "score"
     score_cap: ClassVar[float | None] = None
     description: ClassVar[str] = ""
+    # Typical centre and spread of each observation feature, from the task's own bounds;
+    # learners may use them to put network inputs on a common scale (None: 0 and 1).
+    observation_center: ClassVar[tuple[float, ...] | None] = None
+    observation_scale: ClassVar[tuple[float, ...] | None] = None
 
     def __init__(self, variant: str | None = None) -> None:
         variant = variant or next(iter(self.actions))
@@ -154,6 +158,13 @@ class Task(ABC):
     @property
     def observation_dim(self) -> int:
         return len(self.observation_names)
+
+    def observation_normalizer(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(center, scale)`` of the observation features (zeros and ones if unstated)."""
+        n = self.observation_dim
+        center = np.zeros(n) if self.observation_center is None else self.observation_center
+        scale = np.ones(n) if self.observation_scale is None else self.observation_scale
+        return np.asarray(center, dtype=np.float64), np.asarray(scale, dtype=np.float64)
 
     # -- initial states -----------------------------------------------------------------
     @abstractmethod

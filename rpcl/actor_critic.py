@@ -36,6 +36,7 @@ class Trajectory:
     actions: np.ndarray  # (T,) ints or (T, dim) floats
     env_rewards: np.ndarray | None = None  # (T,) — for AC-with-env-reward and logs only
     failed: bool = False
+    reached: bool = False
     truncated: bool = False
     score: float = 0.0  # the evaluation score — logged, never used to learn or stop
 
@@ -64,7 +65,7 @@ def run_episode(
     sim.set_state(s0.reshape(1, -1))
     obs = [task.observe(sim.get_state())[0]]
     actions, rewards = [], []
-    failed = truncated = False
+    failed = reached = truncated = False
     score = 0.0
     for t in range(task.time_limit):
         a = act(obs[-1][None, :])
@@ -74,7 +75,7 @@ def run_episode(
         rewards.append(result.reward[0])
         score += result.score[0]
         if result.failed[0] or result.reached[0]:
-            failed = bool(result.failed[0])
+            failed, reached = bool(result.failed[0]), not result.failed[0]
             break
         truncated = t == task.time_limit - 1
     score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
@@ -83,6 +84,7 @@ def run_episode(
         actions=np.asarray(actions),
         env_rewards=np.asarray(rewards, dtype=np.float32),
         failed=failed,
+        reached=reached,
         truncated=truncated,
         score=score,
     )
@@ -118,6 +120,10 @@ class ActorCritic:
         # θ (Algorithm 1, line 1) and the critic V̂; ε₂ is θ's learning rate (line 3).
         self.policy = Policy(obs_dim, config.policy_hidden, spec)
         self.critic = Critic(obs_dim, config.critic_hidden)
+        if config.input_scaling == "task":
+            center, scale = task.observation_normalizer()
+            self.policy.net[0].set(center, scale)
+            self.critic.net[0].set(center, scale)
         self.policy_opt = make_optimizer(config.policy_optimizer, self.policy, config.policy_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         self.episode = 0
@@ -205,7 +211,7 @@ class ActorCritic:
         if traj.truncated and c.bootstrap_truncation:
             with torch.no_grad():
                 tail = float(self.critic(torch.as_tensor(traj.obs[-1:]))[0])
-        elif traj.failed and c.terminal == "absorbing" and T > 0:
+        elif (traj.failed or traj.reached) and c.terminal == "absorbing" and T > 0:
             tail = float(rewards[-1]) * c.gamma / (1.0 - c.gamma) if c.gamma < 1 else 0.0
         returns = _discounted_cumsum(rewards.numpy().astype(np.float64), c.gamma, tail)
         returns_t = torch.as_tensor(returns, dtype=torch.float32)

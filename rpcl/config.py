@@ -60,11 +60,17 @@ class RPCLConfig:
     # (eq. 8 needs ∇φ G); "returns" stores G values as the pseudocode says (line 20), whose
     # gradient with respect to φ is then zero, so eq. 8's first term vanishes.
     inventory: str = "states"
-    # Episode ends: after a failure the value is zero ("zero") or the terminal state is
-    # absorbing and keeps earning its learned reward ("absorbing").
+    # Episode ends: after termination (failure, or reaching a goal) the value is zero
+    # ("zero") or the terminal state is absorbing and keeps earning its reward
+    # ("absorbing"). With "zero" and a positive reward, ending early is a loss, so any
+    # positive reward acts as a survival bonus (and reaching a goal is avoided).
     terminal: str = "zero"
     bootstrap_truncation: bool = True  # time-limit truncation bootstraps V(s_T)
     advantage_norm: bool = True
+    # Network inputs: "task" centres and scales each observation feature by the task's
+    # stated bounds (MountainCar's velocity is ~0.07 against a position range of 1.8);
+    # "none" feeds raw observations, as the paper is silent.
+    input_scaling: str = "task"
     entropy_coef: float = 0.01
     policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
     # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
@@ -106,6 +112,7 @@ _CHOICES = {
     "plus_rollout": ("sample", "greedy"),
     "s0": ("sample",),
     "reward_source": ("learned", "constant", "frozen", "env"),
+    "input_scaling": ("task", "none"),
 }
 
 
@@ -184,6 +191,7 @@ PAPER_LITERAL: dict[str, Any] = {
     "terminal": "zero",
     "bootstrap_truncation": False,
     "advantage_norm": False,
+    "input_scaling": "none",
     "entropy_coef": 0.0,
     "policy_loss": "sum",
 }

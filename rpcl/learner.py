@@ -95,6 +95,10 @@ class RPCL(ActorCritic):
         # Line 1: φ. Line 3: its learning rate ε₁.
         scale = "tanh" if config.reward_scale == "tanh" else "none"
         self.reward = RewardNet(self.feature_dim, config.reward_hidden, scale)
+        if config.input_scaling == "task":  # the observation part; actions pass unscaled
+            center, spread = task.observation_normalizer()
+            pad = self.feature_dim - len(center)
+            self.reward.net[0].set([*center, *[0.0] * pad], [*spread, *[1.0] * pad])
         decay = config.reward_weight_decay if config.reward_scale == "weight_decay" else 0.0
         self.reward_opt = make_optimizer(
             config.reward_optimizer, self.reward, config.reward_lr, decay

@@ -18,8 +18,29 @@ from robots import ActionSpec
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
+class InputScaling(nn.Module):
+    """``(x − center) / scale``: fixed, so a learned reward stays one function of the state.
+
+    Always the first layer (identity by default), so checkpoints carry their scaling.
+    """
+
+    def __init__(self, inputs: int) -> None:
+        super().__init__()
+        self.register_buffer("center", torch.zeros(inputs))
+        self.register_buffer("scale", torch.ones(inputs))
+
+    def set(self, center: Sequence[float], scale: Sequence[float]) -> InputScaling:
+        self.center.copy_(torch.as_tensor(np.asarray(center), dtype=torch.float32))
+        self.scale.copy_(torch.as_tensor(np.asarray(scale), dtype=torch.float32))
+        return self
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.center) / self.scale
+
+
 def mlp(inputs: int, hidden: Sequence[int], outputs: int) -> nn.Sequential:
-    layers: list[nn.Module] = []
+    """``InputScaling`` then ReLU layers of the given sizes, then a linear output."""
+    layers: list[nn.Module] = [InputScaling(inputs)]
     size = inputs
     for h in hidden:
         layers += [nn.Linear(size, int(h)), nn.ReLU()]
@@ -76,6 +97,9 @@ class NumpyActor:
 
     def __init__(self, policy: Policy) -> None:
         linears = [m for m in policy.net if isinstance(m, nn.Linear)]
+        scaling = policy.net[0]
+        self.center = scaling.center.double().numpy().copy()
+        self.inv_scale = 1.0 / scaling.scale.double().numpy()
         self.weights = [m.weight.detach().double().numpy().T.copy() for m in linears]
         self.biases = [m.bias.detach().double().numpy().copy() for m in linears]
         self.discrete = policy.discrete
@@ -84,7 +108,7 @@ class NumpyActor:
             self.high = np.asarray(policy.action.high)
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
-        h = obs
+        h = (obs - self.center) * self.inv_scale
         last = len(self.weights) - 1
         for i, (W, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             h = h @ W + b

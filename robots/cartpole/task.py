@@ -46,6 +46,8 @@ class CartPole(MujocoTask):
     # Failure thresholds of gymnasium's CartPole (a task choice, not physics).
     x_threshold = 2.4
     theta_threshold = 12 * 2 * np.pi / 360
+    # Failure bounds for x and θ, about 1 m/s and 1 rad/s for the velocities.
+    observation_scale = (x_threshold, 1.0, theta_threshold, 1.0)
     _limits = np.array([x_threshold, theta_threshold])  # on qpos = (x, θ)
     initial_half_width = 0.05  # every state component uniform in [-0.05, 0.05], as gymnasium
 

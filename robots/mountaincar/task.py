@@ -63,6 +63,9 @@ class MountainCar(Task):
     higher_is_better = False
     score_name = "steps to goal"
     score_cap = None
+    # gymnasium's bounds: position in [-1.2, 0.6], |velocity| <= 0.07.
+    observation_center = (-0.3, 0.0)
+    observation_scale = (0.9, 0.07)
 
     def __init__(self, variant: str | None = None) -> None:
         super().__init__(variant)
