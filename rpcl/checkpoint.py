@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -11,6 +11,9 @@ import torch
 from robots import RobotError, Task
 from rpcl.config import make_config
 from rpcl.networks import NumpyActor, Policy
+
+if TYPE_CHECKING:
+    from rpcl.baselines.maxent import TabularPolicy
 
 CHECKPOINT_NAME = "checkpoint.pt"
 
@@ -26,6 +29,9 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
 
 def save_snapshot(path: str | Path, learner: Any) -> None:
     """Save only what evaluation needs (policy, config, and the reward net if any)."""
+    if hasattr(learner, "evaluation_state"):  # a learner whose policy is no Policy (maxent)
+        save_checkpoint(path, {"learner": learner.evaluation_state()})
+        return
     state = {
         "task": learner.task.task_id,
         "config": learner.config.as_dict(),
@@ -69,14 +75,22 @@ class LearnedPolicy:
         return self.actor.to_env(raw)
 
 
-def load_policy(path: str | Path, task: Task, greedy: bool = True) -> LearnedPolicy:
-    """The policy of checkpoint ``path`` (file or run directory), checked against ``task``."""
+def load_policy(path: str | Path, task: Task, greedy: bool = True) -> LearnedPolicy | TabularPolicy:
+    """The policy of checkpoint ``path`` (file or run directory), checked against ``task``.
+
+    A ``"kind": "maxent"`` checkpoint holds a tabular policy
+    (:class:`rpcl.baselines.maxent.TabularPolicy`) instead of a :class:`Policy` network.
+    """
     state = load_checkpoint(path)
     learner = state.get("learner", state)
     if learner.get("task") != task.task_id:
         raise RobotError(
             f"checkpoint {path} was trained on {learner.get('task')!r}, not {task.task_id!r}"
         )
+    if learner.get("kind") == "maxent":
+        from rpcl.baselines.maxent import TabularPolicy
+
+        return TabularPolicy.from_checkpoint(learner, greedy=greedy)
     config = make_config(learner["config"])
     policy = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
     policy.load_state_dict(learner["policy"])

@@ -120,9 +120,10 @@ class BehaviourCloning:
             mean, std = np.zeros_like(mean), np.ones_like(std)
         self.mean = torch.as_tensor(mean, dtype=torch.float32)
         self.std = torch.as_tensor(std, dtype=torch.float32)
-        # θ acts on standardised inputs (x − mean) / std during training.
-        self.policy = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
-        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=settings.bc_lr)
+        # θ acts on standardised inputs (x − mean) / std during training; ``policy`` is the
+        # same function of the raw observation.
+        self.model = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=settings.bc_lr)
         self.episode = 0  # epochs done (the loop counter ``rpcl.train`` resumes from)
         self.env_steps = 0
         self.last: dict[str, float] = {}
@@ -131,21 +132,21 @@ class BehaviourCloning:
     # -- the loss ------------------------------------------------------------------------
     def loss(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """−(1/B) Σ log π_θ(a*|s) (cross-entropy / Gaussian NLL), or the mean's MSE."""
-        dist = self.policy.distribution((obs - self.mean) / self.std)
+        dist = self.model.distribution((obs - self.mean) / self.std)
         if not self.task.action_spec.discrete and self.settings.continuous_loss == "mse":
-            mean = dist.mean.clamp(self.policy.low, self.policy.high)
+            mean = dist.mean.clamp(self.model.low, self.model.high)
             return nn.functional.mse_loss(mean, actions)
         return -dist.log_prob(actions).mean()
 
     @torch.no_grad()
     def fit_metrics(self) -> dict[str, float]:
         """On the whole dataset: the loss, and action accuracy (discrete) or the mean's MSE."""
-        dist = self.policy.distribution((self.obs - self.mean) / self.std)
+        dist = self.model.distribution((self.obs - self.mean) / self.std)
         out = {"bc_loss": float(self.loss(self.obs, self.actions))}
         if self.task.action_spec.discrete:
             out["train_accuracy"] = float((dist.probs.argmax(-1) == self.actions).float().mean())
         else:
-            mean = dist.mean.clamp(self.policy.low, self.policy.high)
+            mean = dist.mean.clamp(self.model.low, self.model.high)
             out["train_action_mse"] = float(((mean - self.actions) ** 2).mean())
         return out
 
@@ -197,10 +198,11 @@ class BehaviourCloning:
         }
 
     # -- the policy as RPCL's checkpoints hold it -----------------------------------------
-    def export_policy(self) -> Policy:
+    @property
+    def policy(self) -> Policy:
         """π_θ on raw observations: the standardisation folded into the first layer,
-        ``W' = W / std``, ``b' = b − W' mean``."""
-        policy = copy.deepcopy(self.policy)
+        ``W' = W / std``, ``b' = b − W' mean`` (a copy; training goes on in ``model``)."""
+        policy = copy.deepcopy(self.model)
         first = next(m for m in policy.net if isinstance(m, nn.Linear))
         with torch.no_grad():
             first.weight.div_(self.std)
@@ -214,8 +216,8 @@ class BehaviourCloning:
             "settings": self.settings.as_dict(),
             "task": self.task.task_id,
             "seed": self.seed,
-            "policy": self.export_policy().state_dict(),  # what load_policy reads
-            "train_policy": self.policy.state_dict(),
+            "policy": self.policy.state_dict(),  # what load_policy reads
+            "train_policy": self.model.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "input_mean": self.mean,
             "input_std": self.std,
@@ -226,7 +228,7 @@ class BehaviourCloning:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.policy.load_state_dict(state["train_policy"])
+        self.model.load_state_dict(state["train_policy"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.mean, self.std = state["input_mean"], state["input_std"]
         self.rng.bit_generator.state = state["rng"]
