@@ -144,7 +144,10 @@ def baseline_config(
 ) -> tuple[RPCLConfig, BaselineConfig]:
     """The actor-critic configuration (robot defaults) and the baseline's own settings."""
     mine, rest = split_overrides(method, dict(overrides or {}))
-    config = default_config(task.name, **{**RPCL_DEFAULTS.get(method, {}), **rest})
+    try:
+        config = default_config(task.name, **{**RPCL_DEFAULTS.get(method, {}), **rest})
+    except ConfigError as exc:
+        raise _with_own_names(exc, method) from None
     try:
         settings = settings_class(method)(**mine)
     except TypeError as exc:  # a JSON value of the wrong kind, e.g. a list for an int
@@ -167,7 +170,17 @@ def parse_overrides(method: str, pairs: list[str] | None) -> dict[str, Any]:
             rest.append(pair)
             continue
         mine[key] = _parse_value(key, raw.strip(), types[key])
-    return {**parse_rpcl_overrides(rest), **mine}
+    try:
+        return {**parse_rpcl_overrides(rest), **mine}
+    except ConfigError as exc:
+        raise _with_own_names(exc, method) from None
+
+
+def _with_own_names(exc: ConfigError, method: str) -> ConfigError:
+    """An unknown-key error that also lists the baseline's own setting names."""
+    if "unknown hyper-parameter" not in str(exc):
+        return exc
+    return ConfigError(f"{exc}; {method} settings: {sorted(settings_class(method).field_names())}")
 
 
 def _parse_value(key: str, raw: str, kind: str) -> Any:

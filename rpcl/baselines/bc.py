@@ -11,17 +11,16 @@ for continuous ones (``continuous_loss="nll"``; ``"mse"`` fits the mean alone,
 what it costs is the demonstrations (``demonstrations``, ``demo_transitions``).
 
 Inputs are standardised with the demonstrations' mean and standard deviation
-(``normalize``), which lets the cart-pole's and the MountainCar's unequal scales train at
-one learning rate; the standardisation is folded into the first layer when the policy is
-exported, so the checkpoint is a plain ``Policy`` that :func:`rpcl.checkpoint.load_policy`
-reads like RPCL's.
+(``normalize``; otherwise the actor-critic's ``input_scaling``), which lets the cart-pole's
+and the MountainCar's unequal scales train at one learning rate. The standardisation is
+the network's fixed first layer (:class:`rpcl.networks.InputScaling`), so the checkpoint is
+a plain ``Policy`` that :func:`rpcl.checkpoint.load_policy` reads like RPCL's.
 
 The training loop: E (``config.episodes``, ``--episodes``) epochs of shuffled minibatches.
 """
 
 from __future__ import annotations
 
-import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,8 +52,8 @@ class BCConfig(BaselineConfig):
         ``"nll"``: Gaussian negative log-likelihood of the demonstrator's action (mean and
         standard deviation); ``"mse"``: squared error of the mean only.
     normalize
-        Standardise the inputs with the demonstrations' statistics (folded into the first
-        layer on export).
+        Standardise the inputs with the demonstrations' statistics; ``False``: scale them
+        as the actor-critic does (``RPCLConfig.input_scaling``).
     """
 
     bc_lr: float = 1e-3
@@ -114,16 +113,14 @@ class BehaviourCloning:
             self.actions = torch.as_tensor(actions, dtype=torch.long)
         else:
             self.actions = torch.as_tensor(actions, dtype=torch.float32).reshape(len(obs), -1)
-        mean, std = obs.mean(axis=0), obs.std(axis=0)
-        std = np.where(std > 1e-6, std, 1.0)
-        if not settings.normalize:
-            mean, std = np.zeros_like(mean), np.ones_like(std)
-        self.mean = torch.as_tensor(mean, dtype=torch.float32)
-        self.std = torch.as_tensor(std, dtype=torch.float32)
-        # θ acts on standardised inputs (x − mean) / std during training; ``policy`` is the
-        # same function of the raw observation.
-        self.model = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
-        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=settings.bc_lr)
+        # θ: RPCL's policy network, its fixed first layer standardising the input.
+        self.policy = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
+        if settings.normalize:
+            std = obs.std(axis=0)
+            self.policy.net[0].set(obs.mean(axis=0), np.where(std > 1e-6, std, 1.0))
+        elif config.input_scaling == "task":
+            self.policy.net[0].set(*task.observation_normalizer())
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=settings.bc_lr)
         self.episode = 0  # epochs done (the loop counter ``rpcl.train`` resumes from)
         self.env_steps = 0
         self.last: dict[str, float] = {}
@@ -132,21 +129,21 @@ class BehaviourCloning:
     # -- the loss ------------------------------------------------------------------------
     def loss(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """−(1/B) Σ log π_θ(a*|s) (cross-entropy / Gaussian NLL), or the mean's MSE."""
-        dist = self.model.distribution((obs - self.mean) / self.std)
+        dist = self.policy.distribution(obs)
         if not self.task.action_spec.discrete and self.settings.continuous_loss == "mse":
-            mean = dist.mean.clamp(self.model.low, self.model.high)
+            mean = dist.mean.clamp(self.policy.low, self.policy.high)
             return nn.functional.mse_loss(mean, actions)
         return -dist.log_prob(actions).mean()
 
     @torch.no_grad()
     def fit_metrics(self) -> dict[str, float]:
         """On the whole dataset: the loss, and action accuracy (discrete) or the mean's MSE."""
-        dist = self.model.distribution((self.obs - self.mean) / self.std)
+        dist = self.policy.distribution(self.obs)
         out = {"bc_loss": float(self.loss(self.obs, self.actions))}
         if self.task.action_spec.discrete:
             out["train_accuracy"] = float((dist.probs.argmax(-1) == self.actions).float().mean())
         else:
-            mean = dist.mean.clamp(self.model.low, self.model.high)
+            mean = dist.mean.clamp(self.policy.low, self.policy.high)
             out["train_action_mse"] = float(((mean - self.actions) ** 2).mean())
         return out
 
@@ -197,18 +194,7 @@ class BehaviourCloning:
             **self.last,
         }
 
-    # -- the policy as RPCL's checkpoints hold it -----------------------------------------
-    @property
-    def policy(self) -> Policy:
-        """π_θ on raw observations: the standardisation folded into the first layer,
-        ``W' = W / std``, ``b' = b − W' mean`` (a copy; training goes on in ``model``)."""
-        policy = copy.deepcopy(self.model)
-        first = next(m for m in policy.net if isinstance(m, nn.Linear))
-        with torch.no_grad():
-            first.weight.div_(self.std)
-            first.bias.sub_(first.weight @ self.mean)
-        return policy
-
+    # -- checkpoints (the keys rpcl.checkpoint.load_policy reads: task, config, policy) -----
     def state_dict(self) -> dict[str, Any]:
         return {
             "kind": type(self).__name__,
@@ -216,11 +202,8 @@ class BehaviourCloning:
             "settings": self.settings.as_dict(),
             "task": self.task.task_id,
             "seed": self.seed,
-            "policy": self.policy.state_dict(),  # what load_policy reads
-            "train_policy": self.model.state_dict(),
+            "policy": self.policy.state_dict(),  # with its input scaling
             "optimizer": self.optimizer.state_dict(),
-            "input_mean": self.mean,
-            "input_std": self.std,
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "episode": self.episode,
@@ -228,9 +211,8 @@ class BehaviourCloning:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.model.load_state_dict(state["train_policy"])
+        self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.mean, self.std = state["input_mean"], state["input_std"]
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.episode = state["episode"]

@@ -86,16 +86,16 @@ class GAILConfig(BaselineConfig):
 
 
 class Discriminator(nn.Module):
-    """``f_ψ(x)``, the logit of D(x) = P(x comes from the demonstrator); standardised input."""
+    """``f_ψ(x)``, the logit of D(x) = P(x comes from the demonstrator), on ``x`` scaled by
+    the fixed first layer to ``(x − mean) / std``."""
 
     def __init__(self, mean: torch.Tensor, std: torch.Tensor, hidden: tuple[int, ...]) -> None:
         super().__init__()
-        self.register_buffer("mean", mean)
-        self.register_buffer("std", std)
         self.net = mlp(len(mean), hidden, 1)
+        self.net[0].set(mean, std)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net((x - self.mean) / self.std).squeeze(-1)
+        return self.net(x).squeeze(-1)
 
 
 class GAIL(ActorCritic):
