@@ -329,7 +329,13 @@ class Table:
             return "\n".join(lines) + "\n"
         lines += [_md_row(self.header), _md_row(["---"] * len(self.header))]
         lines += [_md_row(r) for r in self.rows]
-        lines += ["", *[f"* {n}" for n in self.notes], ""]
+        notes = list(self.notes)
+        if any(g.stale for _, _, g in self.groups):
+            notes.append(
+                "† produced by other code than the last run started with (an older result, "
+                "or the package changed while the suite ran; see the notes)"
+            )
+        lines += ["", *[f"* {n}" for n in notes], ""]
         lines += ["<details><summary>Details: median, IQM, win rate</summary>", ""]
         long_header, long_rows = self.long_form()
         lines += [_md_row(long_header), _md_row(["---"] * len(long_header))]
@@ -602,7 +608,12 @@ def _method_rows(res: Results, methods: list[str]) -> list[tuple[str, str, str]]
 
 
 def _methods_table(
-    res: Results, name: str, title: str, methods: list[str], gamma_only_ok: bool = True
+    res: Results,
+    name: str,
+    title: str,
+    methods: list[str],
+    gamma_only_ok: bool = True,
+    default_only: bool = False,
 ) -> Table:
     robots = res.robots
     gamma_keys = {
@@ -614,6 +625,8 @@ def _methods_table(
     header = ["Method", *robots]
     rows, groups = [], []
     for label, m, v in _method_rows(res, methods):
+        if default_only and v != DEFAULT_VARIANT:
+            continue
         cells = {r: res.groups.get((r, m, v)) for r in robots}
         cells = {r: c for r, c in cells.items() if c is not None}
         if not gamma_only_ok:
@@ -649,6 +662,7 @@ def table3(res: Results) -> Table:
         "Table 3: methods × robots (environment score), demonstrator last",
         methods,
         gamma_only_ok=False,
+        default_only=True,
     )
     missing = [m for m in IRL_BASELINES if m not in learned]
     if missing:

@@ -63,6 +63,7 @@ class Job:
     cell: Cell
     key: Key
     run_dir: Path
+    source_hash: str = ""  # the package source the key was computed with
     suspect: bool = False  # was in flight when a worker process died
 
     def payload(self) -> dict[str, Any]:
@@ -476,17 +477,31 @@ def _failed(reason: str) -> dict[str, Any]:
     }
 
 
+def job_key(job: Job, result: dict[str, Any]) -> Key:
+    """The store key of a job's result: hashed with the source its worker ran."""
+    ran = (result.get("worker") or {}).get("source_hash")
+    if not ran or ran == job.source_hash:
+        return job.key
+    return (*job.key[:4], job.cell.config_hash(ran))
+
+
 def store_result(
     store: ResultStore, job: Job, result: dict[str, Any], session: int | None, out: Path
 ) -> None:
-    """Write one job's complete result to the store (one transaction)."""
+    """Write one job's complete result to the store (one transaction).
+
+    The key's hash is that of the source the *worker* ran: if the package changed while
+    the suite ran, the result is stored under the code that produced it (and a restart
+    with the new code runs the cell again).
+    """
     evaluations = [Evaluation.from_json(e) for e in result.get("evaluations") or []]
+    key = job_key(job, result)
     try:
         run_dir = str(job.run_dir.relative_to(out))
     except ValueError:
         run_dir = str(job.run_dir)
     store.write_cell(
-        key=job.key,
+        key=key,
         cell_id=job.cell.cell_id,
         kind=job.cell.kind,
         status=result["status"],
@@ -679,7 +694,7 @@ def make_jobs(cells: list[Cell], out: Path, src_hash: str) -> list[Job]:
     for cell in cells:
         h = cell.config_hash(src_hash)
         key = (cell.robot, cell.method, cell.variant, cell.seed, h)
-        jobs.append(Job(cell, key, out / "runs" / f"{cell.cell_id}-{h[:8]}"))
+        jobs.append(Job(cell, key, out / "runs" / f"{cell.cell_id}-{h[:8]}", src_hash))
     return jobs
 
 
@@ -748,8 +763,12 @@ def run_suite(
         if view:
             view.started(job)
 
+    changed: list[str] = []
+
     def on_result(job: Job, result: dict[str, Any]) -> None:
         store_result(store, job, result, session, out)
+        if job_key(job, result) != job.key:
+            changed.append(job.cell.label)
         if result["status"] == "done":
             stats.done += 1
         else:
@@ -774,6 +793,14 @@ def run_suite(
         if status == "complete" and stats.failed:
             status = "complete-with-failures"
         store.end_session(session, status, stats.done, stats.failed)
+    if changed:
+        note = (
+            f"the package source changed while the suite ran: {len(changed)} cell(s) ran on "
+            f"other code than {src} and are stored under their own hash (a restart re-runs "
+            f"them with the current code): {', '.join(changed)}"
+        )
+        print(f"[rpcl bench] warning: {note}", file=sys.stderr)
+        store.set_meta("notes", [*expansion.notes, note])
     for label, error in stats.failures:
         last = error.strip().splitlines()[-1] if error.strip() else "?"
         print(f"[rpcl bench] FAILED {label}: {last}", file=sys.stderr)

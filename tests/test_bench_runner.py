@@ -67,13 +67,16 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     log = (tmp_path / "first.log").open("w")
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log, start_new_session=True)
     try:
+        # Kill once the demonstrator cell is stored and the training cell has checkpointed.
         deadline = time.time() + 120
-        while _done_count(db) < 1:
+        while True:
             assert proc.poll() is None, (tmp_path / "first.log").read_text()
-            assert time.time() < deadline, "no cell finished in time"
+            assert time.time() < deadline, "the suite did not get there in time"
+            run_dirs = list((out / "runs").glob("cartpole__ac-env__*"))
+            ckpt = bool(run_dirs) and (run_dirs[0] / "checkpoint.pt").exists()
+            if ckpt and _done_count(db) >= 1:
+                break
             time.sleep(0.05)
-        run_dirs = list((out / "runs").glob("cartpole__ac-env__*"))
-        mid_training = bool(run_dirs) and (run_dirs[0] / "checkpoint.pt").exists()
         os.kill(proc.pid, signal.SIGKILL)  # the suite process only; its workers are orphaned
         proc.wait(10)
     finally:
@@ -82,15 +85,14 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     with ResultStore(out) as store:
         before = {r.key: r.finished_at for r in store.records(with_scores=False)}
-    assert len(before) == 1, "exactly the finished cell is stored"
+    assert len(before) == 1, "the training cell finished before the kill: raise episodes"
     # The orphaned worker notices its parent is gone and exits, releasing its run dir.
-    ckpt_rows = 0
-    if run_dirs:
-        deadline = time.time() + 15
-        while not _lock_free(run_dirs[0] / ".lock"):
-            assert time.time() < deadline, "an orphaned worker kept running"
-            time.sleep(0.1)
-        ckpt_rows = sum(1 for _ in (run_dirs[0] / "curve.csv").open()) - 1 if mid_training else 0
+    deadline = time.time() + 15
+    while not _lock_free(run_dirs[0] / ".lock"):
+        assert time.time() < deadline, "an orphaned worker kept running"
+        time.sleep(0.1)
+    killed_at = sum(1 for _ in (run_dirs[0] / "curve.csv").open()) - 1
+    assert killed_at < episodes
 
     second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stderr
@@ -109,10 +111,10 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     with (out / train.run_dir / "curve.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [int(r["episode"]) for r in rows] == list(range(1, episodes + 1))
-    if mid_training and 0 < ckpt_rows < episodes:
-        # Resumed, not restarted: the wall clock of the curve starts again mid-way.
-        times = [float(r["wall_time_s"]) for r in rows]
-        assert any(b < a for a, b in itertools.pairwise(times))
+    # Resumed from the checkpoint, not restarted: the curve's clock starts again mid-way.
+    times = [float(r["wall_time_s"]) for r in rows]
+    restarts = [i for i, (a, b) in enumerate(itertools.pairwise(times)) if b < a]
+    assert len(restarts) == 1 and 0 < restarts[0] + 1 <= killed_at
     assert (out / "report.md").exists()
 
 
