@@ -96,6 +96,12 @@ def test_batch_copies_evolve_like_one_copy(task):
     assert sum(name.endswith("floor") for name in floors) == 1
     assert sim.model.ngeom == batch * (task.model.ngeom - 1) + 1
     assert sim.model.ntex == 0
+    floor, ref = (
+        sim.model.geom(next(n for n in floors if n.endswith("floor"))),
+        task.model.geom("floor"),
+    )
+    for field in ("size", "pos", "quat", "friction", "contype", "conaffinity", "solref", "solimp"):
+        np.testing.assert_array_equal(getattr(floor, field), getattr(ref, field), err_msg=field)
     np.testing.assert_array_equal(sim.offset, 0.0)
     single = task.make_simulator(1)
     state = task.evaluation_states(1)

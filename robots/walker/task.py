@@ -161,14 +161,30 @@ class Walker(MujocoTask):
             return MujocoSimulator(self.model, self.model, 1)
         key = (type(self), str(self.model_path), batch_size)
         if key not in _REPLICAS:
-            spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
-            for geom in list(spec.geoms):
-                if geom.name.endswith("floor") and geom.name != "floor":
-                    spec.delete(geom)
-            _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
+            _REPLICAS[key] = compile_spec(
+                self.batch_spec(batch_size), f"{self.model_path} x{batch_size}"
+            )
         sim = MujocoSimulator(_REPLICAS[key], self.model, batch_size)
         sim.offset[:] = self.copy_offsets(batch_size)
         return sim
+
+    def batch_spec(self, batch_size: int) -> mujoco.MjSpec:
+        """``batch_size`` floorless copies of the robot attached to a world with one floor.
+
+        The floor is removed before replication rather than after: ``MjSpec.delete`` costs
+        time linear in the spec's size, so deleting 999 floors from a 1000-copy spec takes
+        half an hour.
+        """
+        robot = self.load_spec()
+        robot.delete(robot.geom("floor"))
+        world = self.load_spec()
+        world.delete(world.body("torso"))
+        world.attach(
+            replicate(robot, batch_size, self.copy_spacing),
+            prefix="robots_",
+            frame=world.worldbody.add_frame(),
+        )
+        return world
 
     def pinocchio_model(self) -> Any:
         """Pinocchio's model of the unedited walker.xml: :meth:`load_spec` edits visuals only."""
