@@ -23,11 +23,18 @@ transition ``s_t → s_{t+1}`` earns the features of the state it reaches, so th
 actor-critic's (``RPCLConfig.gamma``). μ^(i) is estimated from ``mu_episodes`` fresh
 sampled roll-outs of π^(i); μ_E from the demonstrations.
 
-Features (``features="quadratic"``): ``φ(s) = [z, z², 1]`` with the standardised
-observation ``z = clip((o − m_E)/s_E, −5, 5)`` (m_E, s_E the demonstrations' per-feature
-mean and standard deviation; the clip bounds φ as the paper assumes); ``"linear"`` drops
-z². The constant's expectation ``Σ_t γ^t`` is the discounted episode length: w learns
-whether the demonstrator's episodes are longer (cart-pole) or shorter (MountainCar).
+Features, all of the standardised observation ``z = clip((o − m_E)/s_E, −5, 5)`` (m_E,
+s_E the demonstrations' per-feature mean and standard deviation; the clip bounds φ as the
+paper assumes), each set ending with the constant 1:
+
+* ``"rbf"`` (default): per observation feature, Gaussian bumps ``exp(−(z − c)²/2)`` at
+  ``c ∈ {−2, −1, 0, 1, 2}``, so φ ∈ [0, 1]^k as Abbeel & Ng assume and w can say *where*
+  along each feature the demonstrator stays;
+* ``"quadratic"``: ``[z, z², 1]``;
+* ``"linear"``: ``[z, 1]``.
+
+The constant's expectation ``Σ_t γ^t`` is the discounted episode length: w learns whether
+the demonstrator's episodes are longer (cart-pole) or shorter (MountainCar).
 
 Abbeel & Ng return every π^(i) and let the user pick (or mix them by a QP). The policy
 kept here (``select``) is the π^(i) whose μ^(i) is closest to μ_E (``"closest"``) or the
@@ -50,6 +57,7 @@ from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
 
 FEATURE_CLIP = 5.0
+RBF_CENTERS = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
 
 
 @dataclass(frozen=True)
@@ -59,8 +67,8 @@ class MaxMarginConfig(BaselineConfig):
     Attributes
     ----------
     features
-        ``"quadratic"``: φ = [z, z², 1]; ``"linear"``: φ = [z, 1] (z the standardised,
-        clipped observation).
+        ``"rbf"``: Gaussian bumps of each z at −2..2 and 1; ``"quadratic"``: φ = [z, z², 1];
+        ``"linear"``: φ = [z, 1] (z the standardised, clipped observation).
     iteration_episodes
         M: actor-critic episodes per outer iteration (step 4).
     mu_episodes
@@ -71,7 +79,7 @@ class MaxMarginConfig(BaselineConfig):
         The policy kept: ``"closest"`` μ^(i) to μ_E, or the ``"last"``.
     """
 
-    features: str = "quadratic"
+    features: str = "rbf"
     iteration_episodes: int = 50
     mu_episodes: int = 10
     margin_epsilon: float = 0.0
@@ -79,7 +87,7 @@ class MaxMarginConfig(BaselineConfig):
 
     def validate(self) -> None:
         super().validate()
-        self.check_choice("features", ("quadratic", "linear"))
+        self.check_choice("features", ("rbf", "quadratic", "linear"))
         self.check_choice("select", ("closest", "last"))
         for name in ("iteration_episodes", "mu_episodes"):
             if getattr(self, name) < 1:
@@ -134,13 +142,19 @@ class MaxMargin(ActorCritic):
     @property
     def feature_names(self) -> list[str]:
         names = list(self.task.observation_names)
+        if self.settings.features == "rbf":
+            return [f"rbf({n}, {c:g})" for n in names for c in RBF_CENTERS] + ["1"]
         squares = [f"{n}^2" for n in names] if self.settings.features == "quadratic" else []
         return [*names, *squares, "1"]
 
     def features(self, obs: np.ndarray) -> np.ndarray:
         """φ(s) for a batch of observations ``(B, obs_dim)`` -> ``(B, k)``."""
         z = np.clip((obs - self.feature_mean) / self.feature_std, -FEATURE_CLIP, FEATURE_CLIP)
-        parts = [z, z**2] if self.settings.features == "quadratic" else [z]
+        kind = self.settings.features
+        if kind == "rbf":  # (B, d, 5) -> (B, 5d), feature-major like feature_names
+            parts = [np.exp(-0.5 * (z[:, :, None] - RBF_CENTERS) ** 2).reshape(len(z), -1)]
+        else:
+            parts = [z, z**2] if kind == "quadratic" else [z]
         return np.concatenate([*parts, np.ones((len(z), 1))], axis=1)
 
     def feature_expectation(self, obs: np.ndarray) -> np.ndarray:
