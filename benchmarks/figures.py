@@ -76,14 +76,20 @@ def smooth(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def curve_band(curves: list[np.ndarray], window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and 95 % normal band across seeds of smoothed curves (cut to the shortest)."""
+    """Mean and 95 % normal band across seeds of smoothed curves (cut to the shortest).
+
+    The band is clipped to the range the seeds' curves span (a normal band with two seeds
+    would otherwise leave the possible scores).
+    """
     n = min(len(c) for c in curves)
     arr = np.stack([smooth(c[:n], window) for c in curves])
     mean = arr.mean(axis=0)
     if len(arr) < 2:
         return mean, mean, mean
     half = 1.96 * arr.std(axis=0, ddof=1) / np.sqrt(len(arr))
-    return mean, mean - half, mean + half
+    lo = np.maximum(mean - half, arr.min(axis=0))
+    hi = np.minimum(mean + half, arr.max(axis=0))
+    return mean, lo, hi
 
 
 def _run_dir(res: Any, record: Any) -> Path | None:
@@ -141,7 +147,9 @@ def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.suptitle(
-        "Training env score (moving average; band: mean ± 1.96 s.e.m. across seeds)", fontsize=9
+        "Training env score (moving average; band: mean ± 1.96 s.e.m. across seeds, within "
+        "the seeds' range)",
+        fontsize=9,
     )
     return _save(fig, folder, "learning_curves_variants" if variants else "learning_curves")
 

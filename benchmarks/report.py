@@ -353,6 +353,7 @@ class Table:
             "mean ± std",
             "median",
             "IQM [95% CI]",
+            "CI, seeds resampled too",
             "per-seed means",
             "win / tie / loss vs demo",
             "demo at cap",
@@ -371,6 +372,7 @@ class Table:
                     mean_std(g),
                     _num(s["median"]),
                     iqm_ci(g),
+                    f"[{_num(s['iqm_seeds_low'])}, {_num(s['iqm_seeds_high'])}]",
                     ", ".join(_num(m) for m in s["seed_means"]),
                     win_text(g),
                     _pct(s.get("demo_cap_share")),
@@ -401,6 +403,8 @@ class Table:
                     "iqm": s["iqm"],
                     "iqm_ci_low": s["iqm_low"],
                     "iqm_ci_high": s["iqm_high"],
+                    "iqm_ci_seeds_low": s["iqm_seeds_low"],
+                    "iqm_ci_seeds_high": s["iqm_seeds_high"],
                     "seed_means": ";".join(f"{m:.6g}" for m in s["seed_means"]),
                     "seed_std": s["seed_std"],
                     "success_rate": s.get("success_rate"),
@@ -852,8 +856,11 @@ def render_report(
         "",
         "Statistics: IQM = interquartile mean; its 95 % interval is a stratified bootstrap "
         "(Agarwal et al., NeurIPS 2021) with the seeds as strata, resampling each seed's "
-        "initial states (2000 replicates, percentile interval); the per-seed means show "
-        "the spread between seeds. † marks results from an older code/config hash.",
+        "initial states (2000 replicates, percentile interval): the uncertainty from the "
+        "evaluation sample, given the trained runs. The next column resamples the seeds "
+        "too (two-stage bootstrap), so it carries the seed-to-seed spread, as do the "
+        "per-seed means; with 2 seeds read it as indicative. † marks results from another "
+        "code/config hash than the last run's.",
         "",
     ]
     for t in tables:

@@ -16,8 +16,8 @@ A table cell pools ``S`` seeds x ``N`` initial states. The strata are the seeds:
 replicate redraws the ``N`` evaluation states of each seed (the states are a sample of the
 task's initial-state distribution; the seeds are the runs that were trained). The interval
 therefore measures how much the IQM depends on the evaluation sample given the trained
-runs; seed-to-seed spread is reported beside it as the per-seed means and their std,
-which with two or five seeds says more than any bootstrap over seeds could.
+runs. Seed-to-seed spread is reported beside it: the per-seed means and their std, and a
+second interval from :func:`hierarchical_bootstrap_ci`, which resamples the seeds too.
 """
 
 from __future__ import annotations
@@ -110,6 +110,50 @@ def stratified_bootstrap_ci(
     return float(low), float(high)
 
 
+def hierarchical_bootstrap_ci(
+    scores: np.ndarray,
+    statistic: str = "iqm",
+    *,
+    reps: int = DEFAULT_REPS,
+    confidence: float = DEFAULT_CONFIDENCE,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile interval when both the seeds and the initial states are resampled.
+
+    Each replicate draws ``S`` seeds (rows) with replacement, then for every drawn seed its
+    ``N`` initial states with replacement (a two-stage, or hierarchical, bootstrap). Unlike
+    :func:`stratified_bootstrap_ci` with seeds as strata, the interval also carries the
+    seed-to-seed spread: with two seeds, one good and one collapsed, it spans both.
+
+    Parameters
+    ----------
+    scores
+        Shape ``(S, N)``.
+    statistic
+        ``"iqm"``, ``"mean"`` or ``"median"``.
+    """
+    x = np.atleast_2d(np.asarray(scores, dtype=np.float64))
+    S, N = x.shape
+    rng = np.random.default_rng(seed)
+    values = np.empty(reps)
+    chunk = max(1, min(reps, 4_000_000 // max(1, S * N)))
+    fn = {"iqm": _iqm_rows, "mean": lambda a: a.mean(axis=1), "median": None}
+    if statistic not in fn:
+        raise ValueError(f"unknown statistic {statistic!r}")
+    for start in range(0, reps, chunk):
+        r = min(chunk, reps - start)
+        rows = rng.integers(0, S, size=(r, S))
+        cols = rng.integers(0, N, size=(r, S, N))
+        sample = x[rows[:, :, None], cols].reshape(r, S * N)
+        if statistic == "median":
+            values[start : start + r] = np.median(sample, axis=1)
+        else:
+            values[start : start + r] = fn[statistic](sample)
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.quantile(values, [alpha, 1.0 - alpha])
+    return float(low), float(high)
+
+
 def paired_win_rate(
     learner: np.ndarray, demonstrator: np.ndarray, higher_is_better: bool = True
 ) -> dict[str, float]:
@@ -185,6 +229,7 @@ def summarize(
     """
     x = np.atleast_2d(np.asarray(scores, dtype=np.float64))
     lo, hi = stratified_bootstrap_ci(list(x), "iqm", reps=reps, seed=seed)
+    hlo, hhi = hierarchical_bootstrap_ci(x, "iqm", reps=reps, seed=seed)
     seed_means = x.mean(axis=1)
     out: dict[str, Any] = {
         "n_seeds": int(x.shape[0]),
@@ -195,6 +240,8 @@ def summarize(
         "iqm": iqm(x),
         "iqm_low": lo,
         "iqm_high": hi,
+        "iqm_seeds_low": hlo,
+        "iqm_seeds_high": hhi,
         "seed_means": [float(m) for m in seed_means],
         "seed_std": float(seed_means.std()) if len(seed_means) > 1 else 0.0,
         "min": float(x.min()),

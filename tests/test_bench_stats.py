@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.stats import cap_share, iqm, paired_win_rate, stratified_bootstrap_ci, summarize
+from benchmarks.stats import (
+    cap_share,
+    hierarchical_bootstrap_ci,
+    iqm,
+    paired_win_rate,
+    stratified_bootstrap_ci,
+    summarize,
+)
 
 
 def test_iqm_hand_values():
@@ -41,6 +48,20 @@ def test_stratified_bootstrap_interval_by_hand():
     a = stratified_bootstrap_ci(data, reps=500, seed=7)
     assert a == stratified_bootstrap_ci(data, reps=500, seed=7)
     assert a[0] <= iqm(np.concatenate(data)) <= a[1]
+
+
+def test_hierarchical_bootstrap_resamples_seeds():
+    # Seeds of constant scores 0 and 1: the seed-stratified interval is the point 0.5; with
+    # seeds resampled the mean of a replicate is 0, 0.5 or 1 (p = 1/4, 1/2, 1/4), so the
+    # 95 % interval is [0, 1] and a 40 % one the middle value.
+    x = np.stack([np.zeros(6), np.ones(6)])
+    assert stratified_bootstrap_ci(list(x), "mean", reps=300) == (0.5, 0.5)
+    assert hierarchical_bootstrap_ci(x, "mean", reps=4000, seed=2) == (0.0, 1.0)
+    assert hierarchical_bootstrap_ci(x, "mean", reps=4000, confidence=0.4) == (0.5, 0.5)
+    assert hierarchical_bootstrap_ci(np.full((1, 5), 4.0)) == (4.0, 4.0)
+    s = summarize(x, reps=500)
+    assert (s["iqm_low"], s["iqm_high"]) == (0.5, 0.5)
+    assert (s["iqm_seeds_low"], s["iqm_seeds_high"]) == (0.0, 1.0)
 
 
 def test_paired_win_rate_by_hand():
