@@ -137,3 +137,11 @@ def test_report_from_a_store(tmp_path):
         for ext in ("md", "csv", "tex"):
             assert (out / "tables" / f"{name}.{ext}").exists()
     assert "\\pm" in (out / "tables" / "table1.tex").read_text()
+
+
+def test_shipped_reference_parses():
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "reference" / "quick.toml"
+    meta, expectations = load_reference(path)
+    assert meta["results"] == "results/quick"
+    assert len(expectations) >= 10
+    assert {e.robot for e in expectations} >= {"cartpole", "mountaincar"}
