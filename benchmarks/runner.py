@@ -672,9 +672,11 @@ class Progress:
         print(f"{stamp} {line}", file=sys.stderr, flush=True)
 
     def _render(self) -> Any:
+        from rich.console import Group
         from rich.table import Table
+        from rich.text import Text
 
-        table = Table(title=self.summary_line(), title_justify="left", expand=False)
+        table = Table(expand=False)
         table.add_column("running cell")
         table.add_column("episodes", justify="right")
         table.add_column("elapsed", justify="right")
@@ -684,7 +686,9 @@ class Progress:
             table.add_row(
                 job.cell.label, f"{done}/{eps}" if eps else "eval", _fmt_time(time.time() - t0)
             )
-        return table
+        return (
+            Group(Text(self.summary_line()), table) if self.running else Text(self.summary_line())
+        )
 
 
 # -- a whole suite --------------------------------------------------------------------------
