@@ -21,7 +21,7 @@ What comes from the model (walker.xml through Pinocchio, never typed in):
 * all targets, gains and feedback coefficients: optimised by CMA-ES (:mod:`controllers.
   walker_cmaes`) on batched MuJoCo rollouts of the same model from training initial states
   (never the evaluation set), for a target speed, survival and low effort. The published
-  SIMBICON walking parameters (Yin et al. 2007, Table 1) are the starting point.
+  SIMBICON walking parameters (Yin et al. 2007, Table 1) give the starting point.
 
 The result is cached in ``controllers/artifacts/walker_gait.json`` with the hash of its
 inputs (walker.xml bytes, optimisation settings, controller version); rebuild it with
@@ -69,9 +69,11 @@ class Param:
 
 
 PARAMS: tuple[Param, ...] = (
-    # State 0 (timed lift-off) and state 1 (until foot strike). Starting values: SIMBICON's
-    # planar walk, Yin et al. 2007 Table 1 (swing hip 0.5, swing knee -1.1, ankles 0.6/0.15,
-    # stance knee -0.05/-0.1, c_v 0.2), signs converted to walker.xml's joint conventions.
+    # State 0 (timed lift-off) and state 1 (until foot strike). Starting values modelled on
+    # SIMBICON's walking gait (Yin et al. 2007, Table 1: lift-off 0.3 s, swing hip 0.5 then
+    # -0.1, swing knee -1.1 then -0.05, stance knee -0.05 / -0.1, c_v 0.2), in walker.xml's
+    # sign conventions; here the swing ankle target is an offset from a flat foot, so its
+    # start is smaller. Only the starting point of CMA-ES: the artifact holds the optimum.
     Param("swing_time", 0.12, 0.5, 0.3),
     Param("swing_hip_0", -0.3, 1.2, 0.5),
     Param("swing_knee_0", -2.0, 0.0, -1.1, joint="right_knee"),

@@ -24,6 +24,7 @@ from controllers.walker_gait import (
     from_unit,
     inputs_hash,
     load_artifact,
+    optimise,
     param_bounds,
     to_unit,
 )
@@ -181,3 +182,21 @@ def test_gait_settles_into_a_periodic_cycle(task, gait):
     np.testing.assert_allclose(s3[[0, 2, 3, 4, 5, 6, 7, 8]], s2[[0, 2, 3, 4, 5, 6, 7, 8]], atol=0.1)
     speed = (x[-1] - x[119]) / (360 * task.control_period)
     assert speed > 0.5
+
+
+def test_optimisation_runs_and_keeps_its_bounds(task):
+    """A tiny run of the rebuild path: an artifact with bounded parameters and its hash."""
+    settings = {
+        "stages": [[2, 2, 0.3]],
+        "population": 6,
+        "horizon_steps": 20,
+        "validation_states": 2,
+    }
+    art = optimise(task, settings)
+    low, high = param_bounds(task)
+    values = np.asarray(art["params"])
+    assert np.all((values >= low - 1e-12) & (values <= high + 1e-12))
+    assert art["inputs_hash"] == inputs_hash(task, {**DEFAULT_SETTINGS, **settings})
+    assert art["inputs_hash"] != inputs_hash(task, DEFAULT_SETTINGS)
+    assert len(art["cost_history"]) == 2
+    json.dumps(art)  # the artifact is plain JSON
