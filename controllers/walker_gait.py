@@ -134,6 +134,7 @@ def from_unit(task: Task, unit: np.ndarray) -> np.ndarray:
 
 
 def start_values(task: Task) -> np.ndarray:
+    """The starting point of the optimisation (``Param.start``, inside the bounds)."""
     low, high = param_bounds(task)
     return np.clip(np.array([p.start for p in PARAMS]), low, high)
 
@@ -235,6 +236,7 @@ class Simbicon:
         self.torso_inertia = torso_inertia(self.kin.model)
 
     def reset(self, state: np.ndarray) -> None:
+        """Start every row in state 0 on the left foot (the right leg swings first)."""
         n = len(state)
         if len(self.params) not in (1, n):
             raise RobotError(f"{len(self.params)} parameter sets for a batch of {n}")
@@ -243,9 +245,11 @@ class Simbicon:
         self.timer = np.zeros(n)
 
     def p(self, name: str) -> np.ndarray:
+        """Parameter ``name`` per row, shape ``(B,)`` (or ``(1,)`` when shared)."""
         return self.params[:, INDEX[name]]
 
     def act(self, state: np.ndarray) -> np.ndarray:
+        """Advance the state machine by one control period; controls ``(B, 6)`` in [-1, 1]."""
         n = len(state)
         rows = np.arange(n)
         q, v = state[:, :NQ], state[:, NQ:]
