@@ -155,9 +155,12 @@ def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path
 
 
 def reward_grid(
-    checkpoint: Path, task: Any, spec: dict[str, Any], n: int = 60
+    checkpoint: Path, task: Any, spec: dict[str, Any], n: int = 60, raw: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``g`` of a checkpoint on an ``n x n`` grid of two observation dimensions.
+
+    With ``raw``, the network's output before the bounding ``tanh`` (where the config's
+    ``reward_scale`` is ``"tanh"``): a saturated ``g`` of ±1 still shows its shape there.
 
     Parameters
     ----------
@@ -195,7 +198,8 @@ def reward_grid(
     feats[:, ix] = X.ravel()
     feats[:, iy] = Y.ravel()
     with torch.no_grad():
-        Z = net(torch.as_tensor(feats)).numpy().reshape(n, n)
+        x = torch.as_tensor(feats)
+        Z = (net.net(x).squeeze(-1) if raw else net(x)).numpy().reshape(n, n)
     return X, Y, Z
 
 
@@ -232,23 +236,30 @@ def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
             continue
         try:
             X, Y, Z = reward_grid(ckpt, task, spec)
+            tanh = (g.config.get("reward_scale") or "tanh") == "tanh"
+            Zraw = reward_grid(ckpt, task, spec, raw=True)[2] if tanh else None
         except Exception as exc:
             errors.append(f"{robot}: reward surface failed: {exc}")
             continue
-        panels.append((robot, rec.seed, spec, X, Y, Z))
+        panels.append((robot, rec.seed, spec, X, Y, Z, Zraw))
     if not panels:
         return [], errors
-    fig = plt.figure(figsize=(5 * len(panels), 4.2))
-    for i, (robot, seed, spec, X, Y, Z) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), i + 1, projection="3d")
-        ax.plot_surface(X, Y, Z, cmap="viridis", linewidth=0, antialiased=True)
-        ax.set_xlabel(spec["x"])
-        ax.set_ylabel(spec["y"])
-        ax.set_zlabel("g(s|φ)")
+    rows = 2 if any(p[-1] is not None for p in panels) else 1
+    fig = plt.figure(figsize=(5 * len(panels), 4.2 * rows))
+    for i, (robot, seed, spec, X, Y, Z, Zraw) in enumerate(panels):
         fixed = ", ".join(f"{k}={v:g}" for k, v in (spec.get("fixed") or {}).items())
-        ax.set_title(
-            f"{robot}: learned reward (seed {seed})\nothers fixed at {fixed or '0'}", fontsize=8
-        )
+        for row, (values, zlabel) in enumerate(((Z, "g(s|φ)"), (Zraw, "before tanh"))):
+            if values is None:
+                continue
+            ax = fig.add_subplot(rows, len(panels), row * len(panels) + i + 1, projection="3d")
+            ax.plot_surface(X, Y, values, cmap="viridis", linewidth=0, antialiased=True)
+            ax.set_xlabel(spec["x"])
+            ax.set_ylabel(spec["y"])
+            ax.set_zlabel(zlabel)
+            what = "learned reward g" if row == 0 else "g before its bounding tanh"
+            ax.set_title(
+                f"{robot}: {what} (seed {seed})\nothers fixed at {fixed or '0'}", fontsize=8
+            )
     return _save(fig, folder, "reward_surface"), errors
 
 
@@ -272,14 +283,14 @@ def paired_comparison(res: Any, folder: Path, method: str = "rpcl", seed: int = 
         pos = np.arange(len(idx))
         ax.bar(pos - 0.2, demo.scores.mean(axis=0)[idx], 0.4, label=info.demonstrator)
         ax.bar(pos + 0.2, g.scores.mean(axis=0)[idx], 0.4, label=f"{method} (mean of seeds)")
-        for row in g.scores:
-            ax.plot(pos + 0.2, row[idx], "k.", ms=3)
+        for k, row in enumerate(g.scores):
+            ax.plot(pos + 0.2, row[idx], "k.", ms=3, label="seeds" if k == 0 else None)
         ax.set_xticks(pos, [str(i) for i in idx], fontsize=7)
         ax.set_xlabel("initial state (index in the fixed evaluation set)")
         direction = "higher" if info.higher_is_better else "lower"
         ax.set_ylabel(f"{info.score_name} ({direction} is better)")
         ax.set_title(robot)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
     fig.suptitle(f"{method} vs demonstrator on {N_PAIRED} random initial states", fontsize=9)
     return _save(fig, folder, "paired_comparison")
 
