@@ -8,7 +8,8 @@
     rpcl train ROBOT --demonstrator NAME [--method M] [--seed S] [--episodes E] [--out DIR]
                [--set key=value ...]
     rpcl bench [--preset quick|paper] [--backend local|ray] [--workers W] [--out DIR]
-    rpcl bench check --against FILE [--out DIR]
+               [--address RAY_ADDRESS]
+    rpcl bench check --against FILE [--results DIR | --out DIR]
 
 This is wiring: it resolves names through the registries (robots, demonstrators) and calls
 into the parts. ``train`` and ``bench`` are handed to ``rpcl.train.cli_train`` and
@@ -411,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W")
     p.add_argument("--out", default=None, metavar="DIR", help="results directory")
+    p.add_argument("--address", default=None, metavar="RAY_ADDRESS", help="an existing Ray cluster")
     p.set_defaults(func=cmd_bench, bench_command=None)
     bench_sub = p.add_subparsers(dest="bench_command", metavar="check")
     c = bench_sub.add_parser("check", help="exit non-zero where results regress")
@@ -419,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--out", default=argparse.SUPPRESS, metavar="DIR", help="results directory to check"
     )
+    c.add_argument("--results", default=None, metavar="DIR", help="same as --out")
     return parser
 
 
