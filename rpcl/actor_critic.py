@@ -236,8 +236,8 @@ class ActorCritic:
         check_finite_params("policy", self.policy, self.critic)
         self._sync_actor()
         return {
-            "actor_loss": float(actor_loss),
-            "critic_loss": float(critic_loss),
+            "actor_loss": actor_loss.item(),
+            "critic_loss": critic_loss.item(),
             "learned_return": float(returns[0]) if T else 0.0,
         }
 
