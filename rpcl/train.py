@@ -197,10 +197,12 @@ def train_run(
         curve.close()
         if bar is not None:
             bar.close()
-        raise RobotError(
-            f"training diverged at episode {learner.episode}: {exc}; the last good checkpoint "
-            f"is kept in {ckpt_path}"
-        ) from exc
+        kept = (
+            f"the last good checkpoint is kept in {ckpt_path}"
+            if ckpt_path.exists()
+            else "no checkpoint had been written yet"
+        )
+        raise RobotError(f"training diverged at episode {learner.episode}: {exc}; {kept}") from exc
     checkpoint()
     curve.close()
     if bar is not None:
