@@ -1,0 +1,67 @@
+"""benchmarks.perf runs on minimal sizes and returns its keys (no timing is asserted)."""
+
+from __future__ import annotations
+
+import json
+
+from benchmarks import perf
+
+
+def test_run_perf_tiny_writes_table_and_files(tmp_path):
+    fig = perf.run_perf(
+        tmp_path,
+        quick=True,
+        sections=("eval", "training", "hot_path", "control"),
+        sizes={
+            "eval": {"episodes": 4, "repeats": 1, "robots": [("cartpole", "lqr"), ("nope", "x")]},
+            "training": {"episodes": 3, "profile_episodes": 2, "raw_steps": 500},
+            "hot_path": {"steps": 200, "repeats": 1},
+            "control": {"mpc_states": 1, "walker_steps": 5},
+        },
+    )
+    assert fig["errors"] == {}
+    ev = fig["eval"]["robots"]["cartpole"]
+    for key in ("eval_wall_time_s", "raw_wall_time_s", "ratio", "eval_steps_per_s", "cpu_share"):
+        assert key in ev
+    assert any("nope" in s for s in fig["eval"]["skipped"])
+    tr = fig["training"]
+    for key in ("steps_per_s", "raw_single_steps_per_s", "ratio_to_raw", "wall_for_target_s",
+                "wall_for_target_upper_s", "profile"):  # fmt: skip
+        assert key in tr
+    shares = [tr["profile"][f"{g}_share"] for g in ("physics", "acting", "learning", "bookkeeping")]
+    assert abs(sum(shares) - 1.0) < 1e-9 and all(s >= 0 for s in shares[:3])
+    assert set(fig["hot_path"]["in_raw_steps"]) >= {"acting", "task_step", "run_episode"}
+    ctl = fig["control"]
+    assert ("mpc" in ctl) or ctl["skipped"]
+    if "mpc" in ctl:
+        assert {"median_ms", "worst_ms", "median_ratio", "worst_ratio"} <= set(ctl["mpc"])
+    if "walker_gait" in ctl:
+        assert {"median_ms", "worst_ratio"} <= set(ctl["walker_gait"])
+    row_keys = {"figure", "value", "unit", "limit", "ratio", "target", "met", "note"}
+    assert fig["rows"] and all(set(r) == row_keys for r in fig["rows"])
+    assert json.loads((tmp_path / "perf.json").read_text())["rows"]
+    assert "| figure |" in (tmp_path / "perf.md").read_text()
+    assert "figure" in perf.format_table(fig["rows"])
+
+
+def test_suite_scaling_and_memory_tiny():
+    su = perf.suite_scaling(cells=1, episodes=2, eval_states=2, configs=[("local", 1)])
+    run = su["runs"]["local-1"]
+    assert run["cells"] == 1 and run["failed"] == 0
+    for key in ("wall_s", "sum_cell_s", "overhead_per_cell_s", "speedup_vs_local_1"):
+        assert key in run
+    mem = perf.memory_figures(train_episodes=1, worker_episodes=1, inventory_n=20, samples=50)
+    assert mem["train"]["vm_hwm_kb"] > 0 and mem["worker"]["children_maxrss_kb"] > 0
+    inv = mem["inventory"]
+    assert inv["identity"] is True and inv["stored"] == 20
+    rows = perf.build_rows({"suite": su, "memory": mem})
+    assert any(r["figure"].startswith("inventory") for r in rows)
+
+
+def test_unknown_section_is_a_value_error():
+    try:
+        perf.run_perf(None, sections=("nope",))
+    except ValueError as exc:
+        assert "nope" in str(exc)
+    else:
+        raise AssertionError("expected ValueError")
