@@ -40,6 +40,13 @@ def cli_bench(args: Any) -> int:
     (and optionally ``args.address`` for Ray). Returns 0 when every cell is done, 1 when
     some failed, 130 when interrupted."""
     preset = getattr(args, "preset", None) or "quick"
+    # -- perf hook (owner: benchmarks/perf.py): not a suite, the performance figures --------
+    if preset in ("perf", "perf-quick"):
+        from benchmarks.perf import main as perf_main
+
+        out_perf = getattr(args, "out", None) or "results/perf"
+        return perf_main(["--out", str(out_perf), *(["--quick"] if preset == "perf-quick" else [])])
+    # -- end perf hook ---------------------------------------------------------------------
     suite = load_suite(preset)
     out = Path(getattr(args, "out", None) or f"results/{suite.name}")
     workers = getattr(args, "workers", None)
