@@ -90,8 +90,9 @@ class MujocoSimulator(Simulator):
         self.offset = np.zeros((batch_size, self.nq))  # per-copy world offset of free joints
 
     def get_state(self) -> np.ndarray:
-        qpos = self.qpos - self.offset if self.offset.any() else self.qpos
-        return np.concatenate((qpos, self.qvel), axis=1)
+        # Subtracting a zero offset leaves every value as it is (x - 0.0 == x, -0.0 included)
+        # and costs less than testing the offset first.
+        return np.concatenate((self.qpos - self.offset, self.qvel), axis=1)
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         if rows is None:

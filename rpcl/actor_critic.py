@@ -63,21 +63,24 @@ def run_episode(
     per-step validation of :meth:`Task.check_action` is skipped on this hot path.
     """
     sim.set_state(s0.reshape(1, -1))
-    obs = [task.observe(sim.get_state())[0]]
+    step, observe, get_state, limit = task.step, task.observe, sim.get_state, task.time_limit
+    o = observe(get_state())  # (1, obs_dim): the policy's input, and row 0 is stored
+    obs = [o[0]]
     actions, rewards = [], []
     failed = reached = truncated = False
     score = 0.0
-    for t in range(task.time_limit):
-        a = act(obs[-1][None, :])
-        result = task.step(sim, a)
-        obs.append(task.observe(sim.get_state())[0])
+    for t in range(limit):
+        a = act(o)
+        result = step(sim, a)
+        o = observe(get_state())
+        obs.append(o[0])
         actions.append(a[0])
         rewards.append(result.reward[0])
         score += result.score[0]
         if result.failed[0] or result.reached[0]:
             failed, reached = bool(result.failed[0]), not result.failed[0]
             break
-        truncated = t == task.time_limit - 1
+        truncated = t == limit - 1
     score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
     return Trajectory(
         obs=np.asarray(obs, dtype=np.float32),
@@ -138,7 +141,10 @@ class ActorCritic:
         self.actor = NumpyActor(self.policy)
 
     def _sampling_act(self, actor: NumpyActor) -> Callable[[np.ndarray], np.ndarray]:
-        return lambda obs: actor.to_env(actor.sample(obs, self.rng))
+        rng, sample = self.rng, actor.sample
+        if actor.discrete:  # to_env is the identity on discrete actions
+            return lambda obs: sample(obs, rng)
+        return lambda obs: actor.to_env(sample(obs, rng))
 
     def greedy_act(self, obs: np.ndarray) -> np.ndarray:
         return self.actor.to_env(self.actor.greedy(obs))

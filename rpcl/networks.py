@@ -109,11 +109,13 @@ class NumpyActor:
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
         h = (obs - self.center) * self.inv_scale
-        last = len(self.weights) - 1
-        for i, (W, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ W + b
-            if i < last:
-                np.maximum(h, 0.0, out=h)
+        W, b = self.weights, self.biases
+        for i in range(len(W) - 1):
+            h = h @ W[i]
+            h += b[i]
+            np.maximum(h, 0.0, out=h)
+        h = h @ W[-1]
+        h += b[-1]
         return h
 
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -121,10 +123,19 @@ class NumpyActor:
         out = self.forward(obs)
         if self.discrete:
             # Inverse-CDF sampling of softmax(out) without normalising the probabilities.
+            if len(out) == 1:  # one row (training roll-outs): the same numbers, fewer calls
+                row = out[0]
+                cdf, acc = [], 0.0
+                for x in np.exp(row - max(row.tolist())).tolist():  # cumsum's additions
+                    acc += x
+                    cdf.append(acc)
+                u = rng.random() * acc  # the same draw as rng.random((1, 1))
+                return np.array([min(sum(c < u for c in cdf), len(cdf) - 1)])
             cdf = np.exp(out - out.max(axis=1, keepdims=True)).cumsum(axis=1)
             u = rng.random((len(cdf), 1)) * cdf[:, -1:]
             return np.minimum((cdf < u).sum(axis=1), cdf.shape[1] - 1)
-        mean, log_std = np.split(out, 2, axis=1)
+        d = out.shape[1] // 2
+        mean, log_std = out[:, :d], out[:, d:]
         std = np.exp(np.clip(log_std, LOG_STD_MIN, LOG_STD_MAX))
         return mean + std * rng.standard_normal(mean.shape)
 
@@ -132,7 +143,7 @@ class NumpyActor:
         out = self.forward(obs)
         if self.discrete:
             return out.argmax(axis=1)
-        return np.split(out, 2, axis=1)[0]
+        return out[:, : out.shape[1] // 2]
 
     def to_env(self, raw: np.ndarray) -> np.ndarray:
         """Map a raw Gaussian sample to the action bounds (clipping, as the env would)."""

@@ -68,6 +68,8 @@ class CartPole(MujocoTask):
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
         sim.advance(self.control(action), self.frame_skip)
-        failed = (np.abs(sim.qpos) > self._limits).any(axis=1)
+        over = np.abs(sim.qpos) > self._limits  # (B, 2): x and θ against their limits
+        failed = over[:, 0] | over[:, 1]
         ones = np.ones(sim.batch_size)
-        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros_like(failed))
+        reached = np.zeros(sim.batch_size, dtype=bool)
+        return StepResult(reward=ones, score=ones, failed=failed, reached=reached)
