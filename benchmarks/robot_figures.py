@@ -1,0 +1,165 @@
+"""Figures of the paper's robot experiments: the drone's landings and learned reward
+(Figs. 4 and 5) and a walker filmstrip (Fig. 6, as a stick figure from simulated states).
+
+``python -m benchmarks.robot_figures --out DIR [--drone-run RUN] [--walker-run RUN]``
+evaluates the demonstrators (and a learned checkpoint, when given) on the first
+``--episodes`` states of the fixed evaluation set and writes PNG and PDF figures plus a
+``landing.md`` table of mean landing positions and spreads, as the paper reports them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.figures import _plt, _save, reward_grid
+from rpcl.evaluation import EvaluationResult, evaluate
+
+DRONE_HEIGHTS = (0.01, 0.2, 0.8)  # the heights of the paper's Fig. 4
+
+
+def landing_table(task: Any, results: dict[str, EvaluationResult]) -> str:
+    """Markdown: mean landing position, per-axis std, spread and success per policy."""
+    lines = [
+        "| policy | episodes | success | mean landing (x, y) m | std (x, y) m | spread m |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, res in results.items():
+        s = task.landing_summary(res.final_states)
+        mx, my = s["mean_xy"]
+        sx, sy = s["std_xy"]
+        lines.append(
+            f"| {name} | {res.n_episodes} | {np.mean(res.success):.1%} | "
+            f"({mx:+.3f}, {my:+.3f}) | ({sx:.3f}, {sy:.3f}) | {s['spread']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def landing_scatter(task: Any, results: dict[str, EvaluationResult], folder: Path) -> list[Path]:
+    """Landing markers of every policy with the 0.25 m circle (the paper's Fig. 5)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 5))
+    circle = plt.Circle((0, 0), task.landing_radius, fill=False, ls="--", color="k")
+    ax.add_patch(circle)
+    for name, res in results.items():
+        xy = task.landing_positions(res.final_states)
+        ax.scatter(xy[:, 0], xy[:, 1], s=10, alpha=0.6, label=name)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Landing positions (circle: 0.25 m)")
+    ax.legend()
+    return _save(fig, folder, "drone_landings")
+
+
+def drone_reward_planes(checkpoint: Path, task: Any, folder: Path) -> list[Path]:
+    """The learned reward over the horizontal plane at three heights (the paper's Fig. 4)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(DRONE_HEIGHTS), figsize=(4 * len(DRONE_HEIGHTS), 3.6))
+    for ax, z in zip(axes, DRONE_HEIGHTS, strict=True):
+        spec = {
+            "x": "x",
+            "y": "y",
+            "x_range": [-1.6, 0.4],
+            "y_range": [-0.8, 0.8],
+            "fixed": {"z": z},
+        }
+        X, Y, Z = reward_grid(checkpoint, task, spec, raw=True)
+        mesh = ax.pcolormesh(X, Y, Z, shading="auto")
+        ax.plot([0], [0], "w+")
+        ax.set_title(f"height = {z} m")
+        ax.set_xlabel("x (m)")
+        fig.colorbar(mesh, ax=ax)
+    axes[0].set_ylabel("y (m)")
+    fig.suptitle("learned reward g (before the bounding tanh), velocities 0")
+    return _save(fig, folder, "drone_reward_planes")
+
+
+def walker_filmstrip(
+    task: Any, trajectory: np.ndarray, folder: Path, frames: int = 6
+) -> list[Path]:
+    """Stick figures of the walker at evenly spaced states of one trajectory (Fig. 6)."""
+    import mujoco
+
+    plt = _plt()
+    model = task.model
+    data = mujoco.MjData(model)
+    picks = np.linspace(0, len(trajectory) - 1, frames).astype(int)
+    fig, ax = plt.subplots(figsize=(2.2 * frames, 2.6))
+    for k, i in enumerate(picks):
+        data.qpos[:] = trajectory[i, : model.nq]
+        mujoco.mj_kinematics(model, data)
+        shift = k * 1.2 - data.qpos[0]  # lay the frames side by side
+        for b in range(2, model.nbody):  # bodies below the world and its first child
+            p = model.body_parentid[b]
+            xs = [data.xpos[p, 0] + shift, data.xpos[b, 0] + shift]
+            zs = [data.xpos[p, 2], data.xpos[b, 2]]
+            ax.plot(xs, zs, "k-", lw=2)
+        ax.text(k * 1.2, -0.15, f"t={i * task.control_period:.1f}s", ha="center", fontsize=8)
+    ax.axhline(0, color="0.5", lw=1)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    return _save(fig, folder, "walker_filmstrip")
+
+
+def make_robot_figures(
+    out: Path, drone_run: Path | None = None, walker_run: Path | None = None, episodes: int = 100
+) -> dict[str, Any]:
+    """Write the drone and walker figures into ``out``; return what was written."""
+    from controllers import load_demonstrator
+    from robots import load_task, robot_classes, task_ids
+    from rpcl.checkpoint import load_policy
+
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Any] = {}
+    if "crazyflie" in robot_classes():
+        task = load_task("crazyflie")
+        results = {}
+        for name, tid in (("pi", "crazyflie"), ("mpc", "crazyflie-thrust")):
+            if tid in task_ids():  # each demonstrator on its own action variant, same states
+                variant = load_task(tid)
+                results[name] = evaluate(
+                    variant, load_demonstrator(name, variant), episodes, policy_name=name
+                )
+        if drone_run is not None:
+            results["rpcl"] = evaluate(
+                task, load_policy(drone_run, task), episodes, policy_name="rpcl"
+            )
+            written["drone_reward_planes"] = drone_reward_planes(
+                Path(drone_run) / "checkpoint.pt", task, out
+            )
+        written["drone_landings"] = landing_scatter(task, results, out)
+        table = landing_table(task, results)
+        (out / "landing.md").write_text(table)
+        written["landing_table"] = table
+        written["drone_summary"] = {k: r.summary()["score_mean"] for k, r in results.items()}
+    if "walker" in robot_classes() and walker_run is not None:
+        task = load_task("walker")
+        res = evaluate(task, load_policy(walker_run, task), 1, policy_name="rpcl", record=True)
+        written["walker_filmstrip"] = walker_filmstrip(task, res.trajectories[0], out)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.robot_figures")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--drone-run", type=Path, default=None)
+    parser.add_argument("--walker-run", type=Path, default=None)
+    parser.add_argument("--episodes", type=int, default=100)
+    args = parser.parse_args(argv)
+    written = make_robot_figures(args.out, args.drone_run, args.walker_run, args.episodes)
+    print(written.get("landing_table", ""))
+    print(
+        json.dumps(
+            {k: v for k, v in written.items() if k != "landing_table"}, default=str, indent=1
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
