@@ -7,6 +7,7 @@ call it keeps the simulator, not the network, the cost of a roll-out.
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections.abc import Sequence
 
 import numpy as np
@@ -130,7 +131,9 @@ class NumpyActor:
                     acc += x
                     cdf.append(acc)
                 u = rng.random() * acc  # the same draw as rng.random((1, 1))
-                return np.array([min(sum(c < u for c in cdf), len(cdf) - 1)])
+                # cdf is non-decreasing (exp >= 0): bisect counts its entries below u, as
+                # (cdf < u).sum() does (0 when u or cdf is NaN, as there).
+                return np.array([min(bisect_left(cdf, u), len(cdf) - 1)])
             cdf = np.exp(out - out.max(axis=1, keepdims=True)).cumsum(axis=1)
             u = rng.random((len(cdf), 1)) * cdf[:, -1:]
             return np.minimum((cdf < u).sum(axis=1), cdf.shape[1] - 1)
