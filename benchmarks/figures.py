@@ -8,6 +8,12 @@
   velocity), from ``checkpoint["learner"]["reward"]``.
 * Paired comparison (the paper's Fig. 3): learner vs demonstrator on 10 random initial
   states of the fixed evaluation set.
+* Snapshot scores: per (robot, method, variant), the mean evaluation score of each policy
+  snapshot against its training episode, one line per seed (stability across training;
+  late collapses marked, see ``benchmarks.report.late_collapse``).
+* Learned reward scale: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest
+  inventory trajectory, logged every 50 episodes) against the episode, one line per seed,
+  for the methods whose reward is learned (RPCL, its variants, ``rpcl-rho0``).
 """
 
 from __future__ import annotations
@@ -144,7 +150,8 @@ def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path
         ax.set_title(robot)
         ax.set_xlabel("training episode")
         ax.set_ylabel(f"{info.score_name} ({direction} is better)")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.suptitle(
         "Training env score (moving average; band: mean ± 1.96 s.e.m. across seeds, within "
@@ -295,6 +302,137 @@ def paired_comparison(res: Any, folder: Path, method: str = "rpcl", seed: int = 
     return _save(fig, folder, "paired_comparison")
 
 
+def snapshot_scores(res: Any, folder: Path) -> list[Path]:
+    """Snapshot mean score vs training episode, one line per seed, per (robot, method)."""
+    from benchmarks.report import stability
+
+    panels = [(g, seeds) for g, seeds in stability(res) if any(st.snapshots for st in seeds)]
+    if not panels:
+        return []
+    plt = _plt()
+    ncols = min(4, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(4.2 * ncols, 3.1 * nrows), squeeze=False, sharex=False
+    )
+    for ax in axes.ravel()[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (g, seeds) in zip(axes.ravel(), panels, strict=False):
+        info = res.tasks[g.robot]
+        for st in seeds:
+            if not st.snapshots:
+                continue
+            ep = [e for e, _ in st.snapshots]
+            val = [v for _, v in st.snapshots]
+            (line,) = ax.plot(ep, val, marker="o", ms=3, lw=1.2, label=f"seed {st.seed}")
+            last = ep[-1]
+            ax.plot([last], [st.final], marker="*", ms=9, color=line.get_color(), lw=0)
+            if st.collapse:
+                ax.annotate(
+                    "late collapse",
+                    (last, st.final),
+                    textcoords="offset points",
+                    xytext=(-60, 8),
+                    fontsize=6,
+                    color="crimson",
+                )
+        demo = res.group(g.robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
+        if demo is not None:
+            ax.axhline(demo.stats["mean"], color="k", ls="--", lw=0.8, label=info.demonstrator)
+        title = f"{g.robot}: {g.method}" + (
+            "" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]"
+        )
+        ax.set_title(title, fontsize=8)
+        ax.set_xlabel("training episode of the snapshot", fontsize=7)
+        direction = "↑" if info.higher_is_better else "↓"
+        ax.set_ylabel(f"{info.score_name} {direction}", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.suptitle(
+        "Policy snapshots on the fixed evaluation states (mean score; ★ final checkpoint)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    return _save(fig, folder, "snapshot_scores")
+
+
+def _learns_reward(g: Any) -> bool:
+    return g.kind_is_train() and g.config.get("reward_source") == "learned"
+
+
+def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
+    """``reward_scale`` (mean |g|) of ``curve.csv`` vs episode, per seed, learned rewards."""
+    robots = []
+    for r in res.robots:
+        gs = [g for g in res.groups.values() if g.robot == r and _learns_reward(g)]
+        if gs:
+            robots.append((r, gs))
+    if not robots:
+        return []
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(robots), figsize=(5 * len(robots), 3.6), squeeze=False)
+    drawn = False
+    for ax, (robot, gs) in zip(axes[0], robots, strict=True):
+        styles = ["-", "--", ":", "-."]
+        positive = True
+        for i, g in enumerate(sorted(gs, key=lambda g: (g.method, g.variant))):
+            color = f"C{i % 10}"
+            name = g.method + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
+            for k, rec in enumerate(g.records):
+                d = _run_dir(res, rec)
+                if d is None:
+                    continue
+                ep = read_curve_pairs(d / "curve.csv", "reward_scale")
+                if not len(ep):
+                    continue
+                positive &= bool(np.all(ep[:, 1] > 0))
+                ax.plot(
+                    ep[:, 0],
+                    ep[:, 1],
+                    color=color,
+                    ls=styles[k % len(styles)],
+                    lw=1.2,
+                    label=f"{name} s{rec.seed}",
+                )
+                drawn = True
+        if positive and ax.lines:
+            ax.set_yscale("log")
+        ax.set_title(robot)
+        ax.set_xlabel("training episode")
+        ax.set_ylabel("mean |g| (newest inventory trajectory)")
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    if not drawn:
+        _plt().close(fig)
+        return []
+    fig.suptitle(
+        "Scale of the learned reward over training (curve.csv reward_scale, every 50 episodes)",
+        fontsize=9,
+    )
+    return _save(fig, folder, "reward_scale")
+
+
+def read_curve_pairs(path: Path, column: str) -> np.ndarray:
+    """``(episode, value)`` rows of ``curve.csv`` where ``column`` is a finite number."""
+    if not path.exists():
+        return np.zeros((0, 2))
+    rows = []
+    with path.open() as fh:
+        for r in csv.DictReader(fh):
+            raw = r.get(column)
+            if raw in ("", None):
+                continue
+            try:
+                v = float(raw)
+            except ValueError:
+                continue
+            if np.isfinite(v):
+                rows.append((float(r["episode"]), v))
+    return np.asarray(rows, dtype=float).reshape(-1, 2)
+
+
 def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[str]]:
     """Every figure; a figure that fails is reported, never fatal."""
     out: dict[str, list[Path]] = {}
@@ -303,6 +441,8 @@ def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[st
         ("Learning curves", lambda: learning_curves(res, folder)),
         ("Learning curves of RPCL variants", lambda: learning_curves(res, folder, True)),
         ("Paired comparison with the demonstrator", lambda: paired_comparison(res, folder)),
+        ("Policy snapshots over training (stability)", lambda: snapshot_scores(res, folder)),
+        ("Scale of the learned reward (mean |g|)", lambda: reward_scale_curves(res, folder)),
     ]
     for title, fn in jobs:
         try:

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.stats import DEFAULT_REPS, summarize
-from benchmarks.store import CellRecord, ResultStore
+from benchmarks.store import CellRecord, ResultStore, divergence
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, parse_suite
 
 # design.md, "Paper's results to compare against" (environment score, mean ± std).
@@ -96,6 +96,8 @@ class TaskInfo:
     score_cap: float | None
     score_name: str
     demonstrator: str | None  # the reference demonstrator of the tables
+    worst: float | None = None  # the late-collapse rule's reference "worst" score
+    worst_text: str = ""  # what that reference is
 
 
 @dataclass
@@ -138,6 +140,7 @@ class Results:
     missing: list[tuple]
     notes: list[str]
     sessions: list[dict[str, Any]]
+    reps: int = DEFAULT_REPS  # bootstrap replicates of the statistics
 
     def group(self, robot: str, method: str, variant: str = DEFAULT_VARIANT) -> GroupResult | None:
         g = self.groups.get((robot, method, variant))
@@ -148,10 +151,20 @@ class Results:
                 return cand
         return None
 
+    def failures(self, robot: str, method: str, variant: str = DEFAULT_VARIANT) -> list:
+        """The failed (not since done) seeds of one (robot, method, variant)."""
+        return [
+            r
+            for r in self.failed
+            if r.robot == robot
+            and r.method == method
+            and (r.variant == variant or variant in (r.cell.get("aliases") or ()))
+        ]
+
     @property
     def robots(self) -> list[str]:
         order = [e.task for e in self.suite.robots] if self.suite else []
-        present = {g.robot for g in self.groups.values()}
+        present = {g.robot for g in self.groups.values()} | {r.robot for r in self.failed}
         return [r for r in order if r in present] + sorted(present - set(order))
 
 
@@ -170,7 +183,10 @@ def _task_info(robot: str, suite: Suite | None, records: list[CellRecord]) -> Ta
         from robots import load_task
 
         task = load_task(robot)
-        return TaskInfo(robot, task.higher_is_better, task.score_cap, task.score_name, demo)
+        worst, text = worst_reference(task)
+        return TaskInfo(
+            robot, task.higher_is_better, task.score_cap, task.score_name, demo, worst, text
+        )
     except Exception:
         hib = True
         for r in records:
@@ -178,6 +194,25 @@ def _task_info(robot: str, suite: Suite | None, records: list[CellRecord]) -> Ta
                 hib = bool(r.final.summary.get("higher_is_better", True))
                 break
         return TaskInfo(robot, hib, None, "score", demo)
+
+
+def worst_reference(task: Any) -> tuple[float | None, str]:
+    """The score the late-collapse rule measures distances from (see :func:`stability`).
+
+    Higher is better: zero (no step balanced, no forward progress). Lower is better: the
+    score of doing nothing useful — the time limit for steps-to-goal tasks (the goal never
+    reached), the start's distance from the goal for the drone (never leaving the start
+    square). None when the task gives no such reference.
+    """
+    if task.higher_is_better:
+        return 0.0, "zero"
+    if "steps" in task.score_name:
+        return float(task.time_limit), f"the time limit {task.time_limit} (goal never reached)"
+    start, goal = getattr(task, "start_center", None), getattr(task, "goal", None)
+    if start is not None and goal is not None:
+        d = float(np.hypot(start[0] - goal[0], start[1] - goal[1]))
+        return d, f"{d:.3g}, the start square's distance from the goal (never leaving it)"
+    return None, ""
 
 
 def collect(
@@ -220,8 +255,9 @@ def collect(
     for (robot, method, variant, _seed), rec in sorted(latest.items(), key=lambda kv: kv[0]):
         by_group.setdefault((robot, method, variant), []).append(rec)
     tasks: dict[str, TaskInfo] = {}
-    for robot in sorted({k[0] for k in by_group}):
+    for robot in sorted({k[0] for k in by_group} | {f.robot for f in failed}):
         recs = [r for k, rs in by_group.items() if k[0] == robot for r in rs]
+        recs += [f for f in failed if f.robot == robot]
         tasks[robot] = _task_info(robot, suite, recs)
 
     groups: dict[tuple[str, str, str], GroupResult] = {}
@@ -270,7 +306,7 @@ def collect(
             success=g.success,
             reps=reps,
         )
-    return Results(out, suite, tasks, groups, failed, missing, notes, sessions)
+    return Results(out, suite, tasks, groups, failed, missing, notes, sessions, reps)
 
 
 # -- formatting -----------------------------------------------------------------------------
@@ -320,6 +356,8 @@ class Table:
     rows: list[list[str]]
     groups: list[tuple[str, str, GroupResult]]  # (row label, column label, group)
     notes: list[str]
+    extra_csv: list[dict[str, Any]] = field(default_factory=list)  # rows without a group
+    details_title: str = "Details: median, IQM, win rate"
 
     def markdown(self) -> str:
         lines = [f"### {self.title}", ""]
@@ -336,7 +374,7 @@ class Table:
                 "or the package changed while the suite ran; see the notes)"
             )
         lines += ["", *[f"* {n}" for n in notes], ""]
-        lines += ["<details><summary>Details: median, IQM, win rate</summary>", ""]
+        lines += [f"<details><summary>{self.details_title}</summary>", ""]
         long_header, long_rows = self.long_form()
         lines += [_md_row(long_header), _md_row(["---"] * len(long_header))]
         lines += [_md_row(r) for r in long_rows]
@@ -414,9 +452,16 @@ class Table:
                     "demo_cap_share": s.get("demo_cap_share"),
                     "max_win": s.get("max_win"),
                     "stale": g.stale,
+                    **self._csv_extra(row, col, g),
                 }
             )
-        return out
+        return out + list(self.extra_csv)
+
+    def _csv_extra(self, row: str, col: str, g: GroupResult) -> dict[str, Any]:
+        """Columns a table adds to its CSV rows (Table 3: demonstrations, env steps)."""
+        if self.name != "table3" or not g.kind_is_train():
+            return {}
+        return training_counts(g)
 
     def latex(self) -> str:
         cols = "l" + "c" * (len(self.header) - 1)
@@ -654,38 +699,303 @@ def _methods_table(
     return Table(name, title, header, rows, groups, _common_notes(res, robots))
 
 
+def training_counts(g: GroupResult) -> dict[str, Any]:
+    """Mean over seeds of what training used: demonstrations (episodes, transitions where
+    the method records them), environment steps and episodes (``summary.json``)."""
+
+    def mean_of(key: str) -> float | None:
+        values = [
+            float(r.train[key])
+            for r in g.records
+            if r.train and isinstance(r.train.get(key), (int, float))
+        ]
+        return float(np.mean(values)) if values else None
+
+    return {
+        "demonstrations": mean_of("demonstrations"),
+        "demo_transitions": mean_of("demo_transitions"),
+        "env_steps": mean_of("env_steps"),
+        "train_episodes": mean_of("episodes"),
+    }
+
+
+def _count(x: float | None) -> str:
+    """A count in few characters: 20, 8.2k, 1.6M."""
+    if x is None or x != x:
+        return "–"
+    x = float(x)
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:.1f}M"
+    if abs(x) >= 1e4:
+        return f"{x / 1e3:.0f}k"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:.1f}k"
+    return f"{x:.0f}" if x == int(x) else f"{x:.1f}"
+
+
+def counts_text(g: GroupResult) -> str:
+    """``20 demos / 8.2k transitions, 1.6M env steps`` of a training group."""
+    c = training_counts(g)
+    demos = f"{_count(c['demonstrations'])} demos"
+    if c["demo_transitions"] is not None:
+        demos += f" ({_count(c['demo_transitions'])} transitions)"
+    return f"{demos}, {_count(c['env_steps'])} env steps"
+
+
+def failure_text(records: list[CellRecord], total: int | None = None) -> str:
+    """``diverged (at episode 12: ...)`` or ``failed (...)`` for failed seeds."""
+    if not records:
+        return ""
+    reasons = []
+    for r in records:
+        why = divergence(r.error)
+        if why:
+            reasons.append(f"seed {r.seed} diverged {why}")
+        else:
+            last = (r.error or "").strip().splitlines()[-1:] or ["?"]
+            reasons.append(f"seed {r.seed} failed: {last[0][:120]}")
+    n = len(records)
+    every_diverged = all(divergence(r.error) for r in records)
+    head = "diverged" if every_diverged else "failed"
+    if total and total > n:
+        head = f"{n} of {total} seeds {head}"
+    return f"{head} ({'; '.join(reasons)})"
+
+
+def _learning_rows(res: Results, methods: list[str]) -> list[tuple[str, str, str]]:
+    """(label, method, variant) rows of these methods: done groups and failed-only ones."""
+    rows = _method_rows(res, methods)
+    have = {(m, v) for _, m, v in rows}
+    for r in res.failed:
+        if r.method in methods and (r.method, r.variant) not in have:
+            v = r.variant
+            label = METHOD_LABELS.get(r.method, r.method) + (
+                "" if v == DEFAULT_VARIANT else f" [{v}]"
+            )
+            rows.append((label, r.method, v))
+            have.add((r.method, v))
+    order = {m: i for i, m in enumerate(methods)}
+    return sorted(rows, key=lambda t: (order.get(t[1], 99), t[2] != DEFAULT_VARIANT, t[2]))
+
+
 def table3(res: Results) -> Table:
-    learned = sorted({g.method for g in res.groups.values() if g.kind_is_train()})
+    """Methods x robots; each cell the score and, beside it, what training used."""
+    learned = sorted(
+        {g.method for g in res.groups.values() if g.kind_is_train()}
+        | {r.method for r in res.failed if r.kind == "train"}
+    )
     order = [*IRL_BASELINES, "rpcl", "ac-env"]
     methods = [m for m in order if m in learned] + [
         m for m in learned if m not in order and m not in CONTROLS
     ]
-    t = _methods_table(
-        res,
-        "table3",
-        "Table 3: methods × robots (environment score), demonstrator last",
-        methods,
-        gamma_only_ok=False,
-        default_only=True,
+    robots = res.robots
+    header = ["Method", *robots]
+    rows, groups = [], []
+    extra = []
+    for label, m, v in _learning_rows(res, methods):
+        if v != DEFAULT_VARIANT:
+            continue
+        row = [label]
+        any_cell = False
+        for r in robots:
+            g = res.groups.get((r, m, v))
+            fails = res.failures(r, m, v)
+            if g is None and not fails:
+                row.append("–")
+                continue
+            any_cell = True
+            if g is None:
+                row.append(failure_text(fails))
+                extra.append(_failed_csv("table3", label, r, m, v, fails))
+                continue
+            text = f"{mean_std(g)} ({counts_text(g)})"
+            if fails:
+                text += "; " + failure_text(fails, len(fails) + len(g.records))
+            row.append(text)
+            groups.append((label, r, g))
+        if any_cell:
+            rows.append(row)
+    demo_cells = {}
+    for r in robots:
+        g = res.group(r, DEMONSTRATOR_PREFIX + (res.tasks[r].demonstrator or ""))
+        if g is not None:
+            demo_cells[r] = g
+    if demo_cells:
+        names = sorted({str(res.tasks[r].demonstrator) for r in demo_cells})
+        label = "Demonstrator (" + ", ".join(names) + ")"
+        rows.append([label, *[mean_std(demo_cells.get(r)) for r in robots]])
+        groups += [(label, r, c) for r, c in demo_cells.items()]
+    notes = _common_notes(res, robots)
+    notes.append(
+        "Beside each score, the mean over seeds of what training used (from each run's "
+        "`summary.json`): demonstration episodes (and transitions, where the method records "
+        "a demonstration set: BC, GAIL, max-margin, MaxEnt; RPCL asks its demonstrator for "
+        "one episode per reward step, from the same state as its θ⁺ roll-out) and "
+        "environment steps of training (BC: 0, it never acts; MaxEnt: the simulator steps "
+        "that estimate its tabular model)."
     )
     missing = [m for m in IRL_BASELINES if m not in learned]
     if missing:
-        t.notes.append(
+        notes.append(
             "IRL baselines without results in this store: "
             + ", ".join(f"`{m}`" for m in missing)
-            + " (they appear here once `rpcl.train` knows them and a suite names them)."
+            + " (they appear here once a suite names them)."
         )
-    return t
+    skipped = [n for n in res.notes if " skipped (" in n]
+    notes += [f"Not run: {n}" for n in skipped]
+    return Table(
+        "table3",
+        "Table 3: methods × robots (environment score), demonstrator last",
+        header,
+        rows,
+        groups,
+        notes,
+        extra,
+    )
+
+
+def _failed_csv(
+    table: str, row: str, robot: str, method: str, variant: str, fails: list[CellRecord]
+) -> dict[str, Any]:
+    return {
+        "table": table,
+        "row": row,
+        "column": robot,
+        "robot": robot,
+        "method": method,
+        "variant": variant,
+        "seeds": ";".join(str(r.seed) for r in fails),
+        "status": failure_text(fails),
+    }
+
+
+def _subset(g: GroupResult, seeds: list[int], res: Results) -> GroupResult:
+    """``g`` restricted to ``seeds`` (statistics recomputed; paired with the demonstrator)."""
+    keep = [i for i, r in enumerate(g.records) if r.seed in seeds]
+    if len(keep) == len(g.records):
+        return g
+    sub = GroupResult(
+        robot=g.robot,
+        method=g.method,
+        variant=g.variant,
+        records=[g.records[i] for i in keep],
+        scores=g.scores[keep],
+        success=g.success[keep],
+        initial_states=g.initial_states,
+        stale=g.stale,
+        aliases=g.aliases,
+    )
+    info = res.tasks[g.robot]
+    ref = res.group(g.robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
+    demo = ref.scores if ref is not None and ref.initial_states == g.initial_states else None
+    sub.stats = summarize(
+        sub.scores,
+        demonstrator=demo,
+        higher_is_better=info.higher_is_better,
+        cap=info.score_cap,
+        success=sub.success,
+        reps=int(res.reps),
+    )
+    return sub
+
+
+ABLATION_METHODS = ("rpcl", "rpcl-rho0", "constant-reward", "frozen-reward", "ac-env")
 
 
 def table_ablation(res: Results) -> Table:
-    methods = ["rpcl", *CONTROLS]
-    return _methods_table(
-        res,
+    """Per robot: RPCL, its variants (``paper-literal``) and the controls on common seeds.
+
+    Every row of a robot is computed on the seeds all its rows have (the same training
+    seeds, hence the same training initial states, and the same fixed evaluation states), so
+    the rows are paired; the last column gives the row over all its seeds where it has
+    more. A variant or control whose training diverged shows as "diverged" with the reason.
+    """
+    header = [
+        "Task",
+        "Method",
+        "seeds",
+        "mean ± std",
+        "IQM [95 % CI]",
+        "win / tie / loss vs demo",
+        "all seeds of the row",
+    ]
+    rows, groups, extra, notes = [], [], [], []
+    gamma_keys = {
+        (g.robot, g.method, g.variant)
+        for d in _gamma_groups(res).values()
+        for g in d.values()
+        if g.variant != DEFAULT_VARIANT
+    }
+    for robot in res.robots:
+        entries = []
+        for label, m, v in _learning_rows(res, list(ABLATION_METHODS)):
+            if (robot, m, v) in gamma_keys:
+                continue
+            g = res.groups.get((robot, m, v))
+            fails = res.failures(robot, m, v)
+            if g is None and not fails:
+                continue
+            entries.append((label, m, v, g, fails))
+        if not any(m == "rpcl" for _, m, _, _, _ in entries) or len(entries) < 2:
+            continue
+        seed_sets = [set(g.seeds) for *_, g, _ in entries if g is not None]
+        common = sorted(set.intersection(*seed_sets)) if seed_sets else []
+        if not common:
+            notes.append(f"**{robot}**: the rows share no seed; each row uses all its seeds.")
+        for label, m, v, g, fails in entries:
+            if g is None:
+                text = failure_text(fails)
+                rows.append([robot, label, ", ".join(str(r.seed) for r in fails), text, "", "", ""])
+                extra.append(_failed_csv("ablation", label, robot, m, v, fails))
+                continue
+            sub = _subset(g, common, res) if common else g
+            everything = ""
+            if len(sub.records) < len(g.records):
+                everything = f"{mean_std(g)} (seeds {', '.join(map(str, g.seeds))})"
+            if fails:
+                everything = (everything + "; " if everything else "") + failure_text(
+                    fails, len(fails) + len(g.records)
+                )
+            rows.append(
+                [
+                    robot,
+                    label,
+                    ", ".join(map(str, sub.seeds)),
+                    mean_std(sub),
+                    iqm_ci(sub),
+                    win_text(sub),
+                    everything,
+                ]
+            )
+            groups.append((label, robot, sub))
+        demo = res.group(robot, DEMONSTRATOR_PREFIX + (res.tasks[robot].demonstrator or ""))
+        if demo is not None:
+            label = f"Demonstrator ({res.tasks[robot].demonstrator})"
+            rows.append([robot, label, "–", mean_std(demo), iqm_ci(demo), "–", ""])
+            groups.append((label, robot, demo))
+    notes = _common_notes(res, res.robots) + notes
+    notes += [
+        "Controls (design.md, evaluation protocol): `rpcl-rho0` learns g without any "
+        "demonstration (ρ = 0); `constant-reward` gives +1 per step, `frozen-reward` a "
+        "random reward net never updated — with zero value after failure either is already "
+        "a survival bonus; `ac-env` is the actor-critic on the environment reward. "
+        "`[paper-literal]` is RPCL with `rpcl.config.PAPER_LITERAL` (the text read "
+        "literally: plain gradient steps, unbounded g, G values in the inventory, no "
+        "advantage normalisation, no entropy bonus, no input scaling).",
+        "Rows of a task are computed on the seeds they all have (column `seeds`), with the "
+        "same fixed evaluation states, so they are paired; `all seeds of the row` gives the "
+        "row over every seed it has when that is more. IQM interval: stratified bootstrap, "
+        "seeds as strata. A row whose training diverged (a non-finite loss or parameter) "
+        "shows `diverged` with the episode and the reason instead of a score.",
+    ]
+    return Table(
         "ablation",
-        "Ablation: RPCL vs its controls and variants",
-        methods,
-        gamma_only_ok=False,
+        "Ablation: RPCL vs its controls and variants (same seeds, same initial states)",
+        header,
+        rows,
+        groups,
+        notes,
+        extra,
     )
 
 
@@ -720,9 +1030,245 @@ def table_demonstrators(res: Results) -> Table:
     )
 
 
+# -- stability across training: final vs best snapshot -------------------------------------
+COLLAPSE_FRACTION = 0.5
+
+
+def late_collapse(
+    final: float, best: float | None, worst: float | None, higher_is_better: bool
+) -> bool | None:
+    """The late-collapse rule: is the final policy much worse than the run's best snapshot?
+
+    A seed collapsed late when its final score is worse than its best snapshot's by more
+    than ``COLLAPSE_FRACTION`` (50 %) of the distance of that best score from the task's
+    reference worst score (:func:`worst_reference`: zero where higher is better, the time
+    limit for steps-to-goal). For the cart-pole: best 1000 steps, collapse when the final
+    policy balances fewer than 500. A best that is no better than the worst has nothing to
+    lose (False). None when undefined (no snapshots, or no reference worst score).
+    """
+    if best is None or worst is None:
+        return None
+    room = (best - worst) if higher_is_better else (worst - best)
+    if room <= 0:
+        return False
+    drop = (best - final) if higher_is_better else (final - best)
+    return bool(drop > COLLAPSE_FRACTION * room)
+
+
+@dataclass
+class SeedStability:
+    """One training seed: final score, the snapshots' mean scores and the collapse test."""
+
+    seed: int
+    final: float
+    snapshots: list[tuple[int, float]]  # (episode, mean score on the evaluation states)
+    best: float | None
+    best_episode: int | None
+    collapse: bool | None
+
+
+def seed_stability(rec: CellRecord, info: TaskInfo) -> SeedStability | None:
+    """Final and best-snapshot mean scores of one stored training cell."""
+    if rec.final is None:
+        return None
+    final = float(np.mean(rec.final.scores))
+    snaps = [(s.episode, float(np.mean(s.scores))) for s in rec.snapshots]
+    best = best_ep = None
+    if snaps:
+        pick = max if info.higher_is_better else min
+        best_ep, best = pick(snaps, key=lambda t: t[1])
+    return SeedStability(
+        rec.seed,
+        final,
+        snaps,
+        best,
+        best_ep,
+        late_collapse(final, best, info.worst, info.higher_is_better),
+    )
+
+
+def stability(res: Results) -> list[tuple[GroupResult, list[SeedStability]]]:
+    """Every learning group with its seeds' stability (in table order)."""
+    out = []
+    for robot in res.robots:
+        for g in res.groups.values():
+            if g.robot != robot or not g.kind_is_train():
+                continue
+            seeds = [x for r in g.records if (x := seed_stability(r, res.tasks[robot]))]
+            out.append((g, seeds))
+    order = {m: i for i, m in enumerate(["rpcl", *CONTROLS, *IRL_BASELINES])}
+    robots = {r: i for i, r in enumerate(res.robots)}
+    out.sort(
+        key=lambda t: (
+            robots.get(t[0].robot, 99),
+            order.get(t[0].method, 99),
+            t[0].variant != DEFAULT_VARIANT,
+            t[0].variant,
+        )
+    )
+    return out
+
+
+class StabilityTable(Table):
+    """The stability table: its long form and CSV have one row per seed."""
+
+    per_seed: list[tuple[str, GroupResult, SeedStability]]
+
+    def long_form(self) -> tuple[list[str], list[list[str]]]:
+        header = [
+            "task",
+            "method [variant]",
+            "seed",
+            "final",
+            "best snapshot",
+            "at episode",
+            "snapshots",
+            "late collapse",
+            "snapshot means (episode: score)",
+        ]
+        rows = []
+        for _label, g, st in self.per_seed:
+            rows.append(
+                [
+                    g.robot,
+                    f"{g.method} [{g.variant}]",
+                    str(st.seed),
+                    _num(st.final),
+                    _num(st.best),
+                    str(st.best_episode) if st.best_episode is not None else "–",
+                    str(len(st.snapshots)),
+                    _yes_no(st.collapse),
+                    ", ".join(f"{e}: {_num(v)}" for e, v in st.snapshots) or "–",
+                ]
+            )
+        return header, rows
+
+    def csv_rows(self) -> list[dict[str, Any]]:
+        out = []
+        for label, g, st in self.per_seed:
+            out.append(
+                {
+                    "table": self.name,
+                    "row": label,
+                    "column": g.robot,
+                    "robot": g.robot,
+                    "method": g.method,
+                    "variant": g.variant,
+                    "seed": st.seed,
+                    "final": st.final,
+                    "best_snapshot": st.best,
+                    "best_episode": st.best_episode,
+                    "n_snapshots": len(st.snapshots),
+                    "late_collapse": st.collapse,
+                    "snapshot_episodes": ";".join(str(e) for e, _ in st.snapshots),
+                    "snapshot_means": ";".join(f"{v:.6g}" for _, v in st.snapshots),
+                    "stale": g.stale,
+                }
+            )
+        return out + list(self.extra_csv)
+
+
+def _yes_no(x: bool | None) -> str:
+    return "–" if x is None else ("yes" if x else "no")
+
+
+def table_stability(res: Results) -> StabilityTable:
+    """Per robot and method: each seed's final score, its best snapshot, late collapses."""
+    header = [
+        "Task",
+        "Method",
+        "seeds",
+        "final (per seed)",
+        "best snapshot @ episode (per seed)",
+        "mean final",
+        "mean best",
+        "late collapses",
+    ]
+    rows: list[list[str]] = []
+    per_seed: list[tuple[str, GroupResult, SeedStability]] = []
+    extra = []
+    listed = set()
+    for g, seeds in stability(res):
+        label = METHOD_LABELS.get(g.method, g.method) + (
+            "" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]"
+        )
+        listed.add((g.robot, g.method, g.variant))
+        fails = res.failures(g.robot, g.method, g.variant)
+        have = [st for st in seeds if st.best is not None]
+        collapses = [st for st in seeds if st.collapse]
+        defined = [st for st in seeds if st.collapse is not None]
+        count = f"{len(collapses)} of {len(defined)}" if defined else "–"
+        if fails:
+            count += f"; {failure_text(fails, len(fails) + len(seeds))}"
+        rows.append(
+            [
+                g.robot,
+                label,
+                ", ".join(str(st.seed) for st in seeds),
+                ", ".join(_num(st.final) for st in seeds),
+                ", ".join(
+                    f"{_num(st.best)} @ {st.best_episode}" if st.best is not None else "–"
+                    for st in seeds
+                ),
+                _num(float(np.mean([st.final for st in seeds]))) if seeds else "–",
+                _num(float(np.mean([st.best for st in have]))) if have else "–",
+                count,
+            ]
+        )
+        per_seed += [(label, g, st) for st in seeds]
+    for r in res.robots:  # groups that only failed
+        for label, m, v in _learning_rows(res, sorted({f.method for f in res.failed})):
+            fails = res.failures(r, m, v)
+            if not fails or (r, m, v) in listed:
+                continue
+            listed.add((r, m, v))
+            rows.append([r, label, ", ".join(str(f.seed) for f in fails), "–", "–", "–", "–"])
+            rows[-1].append(failure_text(fails))
+            extra.append(_failed_csv("stability", label, r, m, v, fails))
+    notes = []
+    for robot in res.robots:
+        info = res.tasks.get(robot)
+        if info is None:
+            continue
+        direction = "higher" if info.higher_is_better else "lower"
+        ref = info.worst_text or "none (the rule is undefined here)"
+        notes.append(f"**{robot}** ({info.score_name}, {direction} is better): worst = {ref}.")
+    notes += [
+        "Snapshots: `rpcl.train.train_run` keeps the policy at 10 evenly spaced training "
+        "episodes (`snapshots/episode-NNNNNN.pt`); each is evaluated greedily on the same "
+        "fixed evaluation states as the final policy (a diagnostic only: nothing is chosen "
+        "by it, and training never sees these scores). `final` is the final checkpoint's "
+        "mean score, `best snapshot` the best snapshot's (direction-aware).",
+        f"**Late collapse** (rule): a seed collapsed late when its final score is worse "
+        f"than its best snapshot's by more than {COLLAPSE_FRACTION:.0%} of the distance "
+        "between that best score and the task's worst reference score above — e.g. a "
+        "cart-pole seed whose best snapshot balances 1000 steps and whose final policy "
+        "balances fewer than 500. A best no better than the worst cannot collapse.",
+    ]
+    t = StabilityTable(
+        "stability",
+        "Stability across training: final policy vs best snapshot, per seed",
+        header,
+        rows,
+        [],
+        notes,
+        extra,
+    )
+    t.per_seed = per_seed
+    t.details_title = "Details: every seed and its snapshot means"
+    return t
+
+
 def build_tables(res: Results) -> list[Table]:
     """All tables of the report."""
-    return [table1(res), table2(res), table3(res), table_ablation(res), table_demonstrators(res)]
+    return [
+        table1(res),
+        table2(res),
+        table3(res),
+        table_ablation(res),
+        table_stability(res),
+        table_demonstrators(res),
+    ]
 
 
 # -- writing --------------------------------------------------------------------------------
@@ -743,7 +1289,7 @@ def write_tables(res: Results, tables: list[Table], folder: Path) -> dict[str, d
         rows = t.csv_rows()
         tmp = p["csv"].with_name(p["csv"].name + ".tmp")
         with tmp.open("w", newline="") as fh:
-            fields = list(rows[0]) if rows else ["table", "row", "column"]
+            fields = list(dict.fromkeys(k for r in rows for k in r)) or ["table", "row", "column"]
             w = csv.DictWriter(fh, fieldnames=fields)
             w.writeheader()
             w.writerows(rows)

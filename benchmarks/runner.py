@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from benchmarks.store import Evaluation, Key, ResultStore
+from benchmarks.store import Evaluation, Key, ResultStore, Snapshot, divergence
 from benchmarks.suite import Cell, source_hash
 
 FAULT_ENV = "RPCL_BENCH_FAULT"  # fault injection for tests: "crash:<glob>" or "raise:<glob>"
@@ -78,6 +78,7 @@ class RunStats:
     skipped: int = 0
     done: int = 0
     failed: int = 0
+    diverged: int = 0  # of the failed: training diverged (a result, see store.divergence)
     wall_time_s: float = 0.0
     interrupted: bool = False
     failures: list[tuple[str, str]] = field(default_factory=list)
@@ -230,9 +231,11 @@ def run_cell(payload: dict[str, Any]) -> dict[str, Any]:
             torch.set_num_threads(1)
             _fault(cell.cell_id)
             evaluations, train = _execute(cell, run_dir)
+        snapshots = (train or {}).pop("_snapshots", [])
         return {
             "status": "done",
             "evaluations": [e.to_json() for e in evaluations],
+            "snapshots": [s.to_json() for s in snapshots],
             "train": train,
             "worker": worker,
             "error": None,
@@ -290,7 +293,98 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
         evaluations.append(_evaluation(which, result))
     summary = {k: v for k, v in summary.items() if k != "config"}
     summary.update(curve_summary(run_dir / "curve.csv"))
+    t0 = time.perf_counter()
+    snapshots = evaluate_snapshots(task, run_dir, cell, evaluations[0])
+    summary["snapshots_evaluated"] = len(snapshots)
+    summary["snapshot_eval_s"] = round(time.perf_counter() - t0, 2)
+    summary["_snapshots"] = snapshots  # taken out by run_cell
     return evaluations, summary
+
+
+SNAPSHOT_DIR = "snapshots"
+
+
+def snapshot_episode(path: Path) -> int | None:
+    """The training episode of ``snapshots/episode-NNNNNN.pt`` (None for other names)."""
+    stem = path.stem
+    if not stem.startswith("episode-"):
+        return None
+    try:
+        return int(stem[len("episode-") :])
+    except ValueError:
+        return None
+
+
+def _same_policy(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two checkpoints' ``learner`` states hold the same policy weights."""
+    import torch
+
+    pa, pb = a.get("policy"), b.get("policy")
+    if not isinstance(pa, dict) or not isinstance(pb, dict) or pa.keys() != pb.keys():
+        return False
+    for k in pa:
+        x, y = pa[k], pb[k]
+        if not (isinstance(x, torch.Tensor) and isinstance(y, torch.Tensor)):
+            return False
+        if x.shape != y.shape or not torch.equal(x, y):
+            return False
+    return True
+
+
+def evaluate_snapshots(task: Any, run_dir: Path, cell: Cell, final: Evaluation) -> list[Snapshot]:
+    """Evaluate every policy snapshot of a run on the cell's fixed evaluation states.
+
+    ``rpcl.train.train_run`` saves the policy at 10 evenly spaced episodes in
+    ``snapshots/episode-NNNNNN.pt``. Each is evaluated on the same first ``eval_states``
+    states of the task's fixed set as the final policy (a diagnostic of stability across
+    training: nothing here feeds back into training or picks a policy). A snapshot whose
+    policy weights equal the final checkpoint's (the last one, usually) reuses the final
+    evaluation instead of running it again.
+    """
+    from rpcl.checkpoint import load_checkpoint, load_policy
+    from rpcl.evaluation import evaluate
+
+    folder = run_dir / SNAPSHOT_DIR
+    if not folder.is_dir():
+        return []
+    paths = sorted(
+        (ep, p) for p in folder.glob("episode-*.pt") if (ep := snapshot_episode(p)) is not None
+    )
+    if not paths:
+        return []
+    final_state = load_checkpoint(run_dir / "checkpoint.pt")
+    final_learner = final_state.get("learner", final_state)
+    out = []
+    for episode, path in paths:
+        start = time.perf_counter()
+        state = load_checkpoint(path)
+        learner = state.get("learner", state)
+        if _same_policy(learner, final_learner):
+            scores, success, reused = final.scores, final.success, True
+            env_steps = final.summary.get("env_steps")
+        else:
+            policy = load_policy(path, task)
+            name = f"{cell.method}:snapshot-{episode}"
+            result = evaluate(task, policy, cell.eval_states, policy_name=name)
+            if result.initial_states != final.initial_states:
+                raise RuntimeError(f"snapshot {path} was evaluated on other states than final")
+            scores, success, reused = result.scores, result.success, False
+            env_steps = int(result.lengths.sum())
+        out.append(
+            Snapshot(
+                episode=episode,
+                initial_states=final.initial_states,
+                scores=scores,
+                success=success,
+                summary={
+                    "file": f"{SNAPSHOT_DIR}/{path.name}",
+                    "same_as_final": reused,
+                    "env_steps": env_steps,
+                    "wall_time_s": round(time.perf_counter() - start, 3),
+                },
+            )
+        )
+    return out
 
 
 def _ray_run_cell(payload: dict[str, Any]) -> dict[str, Any]:
@@ -495,6 +589,7 @@ def store_result(
     with the new code runs the cell again).
     """
     evaluations = [Evaluation.from_json(e) for e in result.get("evaluations") or []]
+    snapshots = [Snapshot.from_json(s) for s in result.get("snapshots") or []]
     key = job_key(job, result)
     try:
         run_dir = str(job.run_dir.relative_to(out))
@@ -513,6 +608,7 @@ def store_result(
         run_dir=run_dir,
         wall_time_s=result.get("wall_time_s"),
         session=session,
+        snapshots=snapshots,
     )
 
 
@@ -736,7 +832,8 @@ def run_suite(
     src = source_hash()
     jobs = make_jobs(expansion.cells, out, src)
     store = ResultStore(out)
-    done_keys = store.done_keys()
+    # Done cells, and cells whose training diverged (deterministic: a re-run diverges again).
+    done_keys = store.done_keys() | store.diverged_keys()
     todo = [j for j in jobs if j.key not in done_keys]
     # Training cells first, longest first: the short demonstrator cells fill the gaps.
     todo.sort(key=lambda j: (j.cell.kind != "train", -(j.cell.episodes or 0)))
@@ -777,6 +874,7 @@ def run_suite(
             stats.done += 1
         else:
             stats.failed += 1
+            stats.diverged += divergence(result.get("error")) is not None
             stats.failures.append((job.cell.label, result.get("error") or ""))
         if view:
             view.finished(job, result)
@@ -807,7 +905,11 @@ def run_suite(
         store.set_meta("notes", [*expansion.notes, note])
     for label, error in stats.failures:
         last = error.strip().splitlines()[-1] if error.strip() else "?"
-        print(f"[rpcl bench] FAILED {label}: {last}", file=sys.stderr)
+        reason = divergence(error)
+        if reason:
+            print(f"[rpcl bench] DIVERGED {label}: {reason}", file=sys.stderr)
+        else:
+            print(f"[rpcl bench] FAILED {label}: {last}", file=sys.stderr)
     if report:
         from benchmarks.report import write_report
 

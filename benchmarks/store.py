@@ -17,8 +17,18 @@ Tables
     the end of training or a demonstrator's run; ``best`` and others are free for a trainer
     that keeps more checkpoints): per-initial-state scores, lengths and success flags as
     JSON arrays, in the order of the task's fixed evaluation set.
+``snapshots``
+    Per training cell, one row per policy snapshot the trainer left in
+    ``<run dir>/snapshots/episode-NNNNNN.pt`` (``rpcl.train.train_run`` keeps 10, evenly
+    spaced), evaluated on the same fixed states as the final policy: the training episode,
+    the mean / std / median score, the success rate and the per-state scores (JSON). They
+    are diagnostics of stability across training (final vs best policy), never used for
+    training or for choosing a policy.
 ``sessions``
     One row per ``rpcl bench`` invocation: command, suite text, machine, wall time.
+
+Schema versions: 1 had no ``snapshots`` table; opening a version-1 store adds it (empty),
+so older results stay readable and simply have no snapshot scores.
 """
 
 from __future__ import annotations
@@ -35,7 +45,7 @@ from typing import Any
 import numpy as np
 
 STORE_NAME = "results.sqlite"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -75,6 +85,25 @@ CREATE TABLE IF NOT EXISTS evaluations (
     FOREIGN KEY (robot, method, variant, seed, hash)
         REFERENCES cells (robot, method, variant, seed, hash) ON DELETE CASCADE
 );
+CREATE TABLE IF NOT EXISTS snapshots (
+    robot TEXT NOT NULL,
+    method TEXT NOT NULL,
+    variant TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    hash TEXT NOT NULL,
+    episode INTEGER NOT NULL,
+    n INTEGER NOT NULL,
+    initial_states TEXT NOT NULL,
+    score_mean REAL NOT NULL,
+    score_std REAL NOT NULL,
+    score_median REAL NOT NULL,
+    success_rate REAL,
+    scores TEXT NOT NULL,
+    summary_json TEXT NOT NULL,
+    PRIMARY KEY (robot, method, variant, seed, hash, episode),
+    FOREIGN KEY (robot, method, variant, seed, hash)
+        REFERENCES cells (robot, method, variant, seed, hash) ON DELETE CASCADE
+);
 CREATE TABLE IF NOT EXISTS sessions (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     started_at REAL NOT NULL,
@@ -94,6 +123,25 @@ CREATE TABLE IF NOT EXISTS sessions (
 """
 
 Key = tuple[str, str, str, int, str]
+
+# ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; the last good
+# checkpoint is kept in <path>" when a loss or a parameter becomes non-finite.
+DIVERGED_MARK = "training diverged"
+
+
+def divergence(error: str | None) -> str | None:
+    """The reason a failed cell's training diverged (``"at episode N: ..."``), or None.
+
+    A diverged cell is a result (the method, read this way, blows up), not a crash: the
+    runner stores it as ``failed`` with the traceback, does not re-run it on resume, and the
+    tables show it as "diverged" with this reason.
+    """
+    if not error or DIVERGED_MARK not in error:
+        return None
+    lines = [ln for ln in error.strip().splitlines() if DIVERGED_MARK in ln]
+    line = lines[-1]
+    text = line[line.index(DIVERGED_MARK) + len(DIVERGED_MARK) :].strip()
+    return text.split("; the last good checkpoint")[0].strip() or "non-finite values"
 
 
 @dataclass
@@ -130,6 +178,41 @@ class Evaluation:
 
 
 @dataclass
+class Snapshot:
+    """Evaluation of one policy snapshot taken during training (at ``episode``)."""
+
+    episode: int
+    initial_states: str
+    scores: np.ndarray
+    success: np.ndarray | None = None
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.scores))
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "episode": int(self.episode),
+            "initial_states": self.initial_states,
+            "scores": [float(s) for s in self.scores],
+            "success": None if self.success is None else [bool(s) for s in self.success],
+            "summary": self.summary,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Snapshot:
+        success = d.get("success")
+        return cls(
+            episode=int(d["episode"]),
+            initial_states=d["initial_states"],
+            scores=np.asarray(d["scores"], dtype=np.float64),
+            success=None if success is None else np.asarray(success, dtype=bool),
+            summary=dict(d.get("summary") or {}),
+        )
+
+
+@dataclass
 class CellRecord:
     """One stored cell (a row of ``cells`` with its evaluations)."""
 
@@ -150,6 +233,7 @@ class CellRecord:
     finished_at: float
     session: int | None
     evaluations: dict[str, Evaluation] = field(default_factory=dict)
+    snapshots: list[Snapshot] = field(default_factory=list)  # by episode
 
     @property
     def key(self) -> Key:
@@ -183,8 +267,9 @@ class ResultStore:
         for stmt in _SCHEMA.split(";"):
             if stmt.strip():
                 self._conn.execute(stmt)
+        # A version-1 store has just gained the (empty) snapshots table: it is version 2.
         self._conn.execute(
-            "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
+            "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
             (str(SCHEMA_VERSION),),
         )
 
@@ -225,18 +310,21 @@ class ResultStore:
         run_dir: str | None = None,
         wall_time_s: float | None = None,
         session: int | None = None,
+        snapshots: list[Snapshot] | None = None,
     ) -> None:
-        """Write (or replace) one cell and all its evaluations in a single transaction."""
+        """Write (or replace) one cell, its evaluations and its snapshot scores in a single
+        transaction."""
         if status not in ("done", "failed"):
             raise ValueError(f"status must be 'done' or 'failed', got {status!r}")
         if status == "done" and not evaluations:
             raise ValueError("a done cell needs at least one evaluation")
         with self.transaction() as c:
-            c.execute(
-                "DELETE FROM evaluations WHERE robot=? AND method=? AND variant=? AND seed=? "
-                "AND hash=?",
-                key,
-            )
+            for table in ("evaluations", "snapshots"):
+                c.execute(
+                    f"DELETE FROM {table} WHERE robot=? AND method=? AND variant=? AND seed=? "
+                    "AND hash=?",
+                    key,
+                )
             c.execute(
                 "INSERT OR REPLACE INTO cells (robot, method, variant, seed, hash, cell_id, "
                 "kind, status, cell_json, train_json, worker_json, error, run_dir, "
@@ -271,6 +359,25 @@ class ResultStore:
                         json.dumps([int(n) for n in ev.lengths]),
                         json.dumps([bool(s) for s in ev.success]),
                         json.dumps(ev.summary),
+                    ),
+                )
+            for sn in snapshots or []:
+                success = None if sn.success is None else float(np.mean(sn.success))
+                c.execute(
+                    "INSERT INTO snapshots (robot, method, variant, seed, hash, episode, n, "
+                    "initial_states, score_mean, score_std, score_median, success_rate, "
+                    "scores, summary_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        *key,
+                        int(sn.episode),
+                        len(sn.scores),
+                        sn.initial_states,
+                        float(np.mean(sn.scores)),
+                        float(np.std(sn.scores)),
+                        float(np.median(sn.scores)),
+                        success,
+                        json.dumps([float(x) for x in sn.scores]),
+                        json.dumps(sn.summary),
                     ),
                 )
 
@@ -349,6 +456,13 @@ class ResultStore:
         ).fetchall()
         return {tuple(r) for r in rows}  # type: ignore[misc]
 
+    def diverged_keys(self) -> set[Key]:
+        """Failed cells whose training diverged (a result: not re-run on resume)."""
+        rows = self._conn.execute(
+            "SELECT robot, method, variant, seed, hash, error FROM cells WHERE status='failed'"
+        ).fetchall()
+        return {tuple(r)[:5] for r in rows if divergence(r["error"])}  # type: ignore[misc]
+
     def records(self, status: str | None = None, with_scores: bool = True) -> list[CellRecord]:
         """Every stored cell (oldest first), optionally only those with ``status``."""
         query = "SELECT * FROM cells"
@@ -371,6 +485,24 @@ class ResultStore:
                         lengths=np.asarray(json.loads(e["lengths"]), dtype=np.int64),
                         success=np.asarray(json.loads(e["success"]), dtype=bool),
                         summary=json.loads(e["summary_json"]),
+                    )
+            snaps = self._conn.execute("SELECT * FROM snapshots ORDER BY episode").fetchall()
+            for e in snaps:
+                k = (e["robot"], e["method"], e["variant"], e["seed"], e["hash"])
+                if k in by_key:
+                    by_key[k].snapshots.append(
+                        Snapshot(
+                            episode=int(e["episode"]),
+                            initial_states=e["initial_states"],
+                            scores=np.asarray(json.loads(e["scores"]), dtype=np.float64),
+                            summary={
+                                **json.loads(e["summary_json"]),
+                                "score_mean": e["score_mean"],
+                                "score_std": e["score_std"],
+                                "score_median": e["score_median"],
+                                "success_rate": e["success_rate"],
+                            },
+                        )
                     )
         return records
 

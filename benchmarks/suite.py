@@ -16,6 +16,12 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
     [[group]]                 # methods x variants, crossed with every robot and seed
     methods = ["rpcl", "ac-env"]
     variants = ["default"]
+    seeds = [0]               # optional: these seeds instead of the suite's (fewer, for
+                              # the expensive extras of a small preset)
+    robots = ["cartpole"]     # optional: only on these tasks (default: every robot)
+    episodes = "default"      # optional: E of these cells instead of the robot's: an int,
+                              # a table {task = int}, or "default" (the method's own default,
+                              # e.g. BC's 100 epochs, MaxEnt's 200 iterations)
 
     [[robot]]                 # one block per task; add robots by adding blocks
     task = "cartpole"         # task id: robot or robot-variant
@@ -26,9 +32,11 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
     methods = ["rpcl"]        # optional: only these methods on this robot
     surface = { x = "x", y = "theta", x_range = [-2.4, 2.4], y_range = [-0.21, 0.21] }
 
-Robots that are not registered (not installed yet), demonstrators that do not drive a task
-and methods the trainer does not know are skipped with a note, never a crash, so a preset
-may name robots other engineers are still adding. Two variants that resolve to the same
+Robots that are not registered (not installed yet), demonstrators that do not drive a task,
+methods the trainer does not know and methods that do not apply to a robot (MaxEnt IRL
+needs the tabular model of the discrete MountainCar) are skipped with a note, never a
+crash, so a preset may name robots other engineers are still adding. A ``[[robot]]`` block
+with ``methods = []`` only evaluates its demonstrators. Two variants that resolve to the same
 configuration on a robot (``gamma-0.9-0.995`` is the cart-pole's default Γ) run once; the
 cell records the other names as aliases.
 """
@@ -74,6 +82,19 @@ class Group:
 
     methods: tuple[str, ...]
     variants: tuple[str, ...] = (DEFAULT_VARIANT,)
+    seeds: tuple[int, ...] | None = None  # None: the suite's seeds
+    episodes: int | str | dict[str, int] | None = None  # None: the robot's E
+    robots: tuple[str, ...] | None = None  # None: every robot of the suite
+
+    def budget(self, task_id: str, robot_episodes: int | None) -> int | str | None:
+        """E of this group's cells on ``task_id``: an int, None (the config's default E),
+        or ``"default"`` (the method's own default, no override)."""
+        e = self.episodes
+        if e is None:
+            return robot_episodes
+        if isinstance(e, dict):
+            return e.get(task_id, robot_episodes)
+        return e
 
 
 @dataclass
@@ -281,10 +302,37 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
                 f"{source}: group {i + 1} names undefined variant(s) {missing}; "
                 f"defined: {sorted(variants)}"
             )
-        extra = sorted(set(g) - {"methods", "variants"})
+        extra = sorted(set(g) - {"methods", "variants", "seeds", "episodes", "robots"})
         if extra:
             raise SuiteError(f"{source}: group {i + 1} has unknown key(s) {extra}")
-        groups.append(Group(tuple(methods), names))
+        g_seeds = g.get("seeds")
+        if g_seeds is not None:
+            if not isinstance(g_seeds, list) or not g_seeds or len(set(g_seeds)) != len(g_seeds):
+                raise SuiteError(f"{source}: group {i + 1}: seeds must be distinct integers")
+            g_seeds = tuple(int(x) for x in g_seeds)
+        g_eps = g.get("episodes")
+        ok_eps = (
+            g_eps is None
+            or g_eps == "default"
+            or (isinstance(g_eps, int) and g_eps >= 1)
+            or (
+                isinstance(g_eps, dict)
+                and all(isinstance(v, int) and v >= 1 for v in g_eps.values())
+            )
+        )
+        if not ok_eps:
+            raise SuiteError(
+                f"{source}: group {i + 1}: episodes must be a positive int, a table "
+                '{task = int} or "default"'
+            )
+        g_robots = g.get("robots")
+        if g_robots is not None and not (
+            isinstance(g_robots, list) and all(isinstance(r, str) for r in g_robots)
+        ):
+            raise SuiteError(f"{source}: group {i + 1}: robots must be a list of task ids")
+        groups.append(
+            Group(tuple(methods), names, g_seeds, g_eps, tuple(g_robots) if g_robots else None)
+        )
     robots = []
     for i, r in enumerate(data.get("robot") or []):
         if "task" not in r:
@@ -352,6 +400,26 @@ def available_methods() -> list[str]:
     if callable(extra):
         names += [m for m in extra() if m not in names]
     return names
+
+
+def method_supports(method: str, task: Any) -> str | None:
+    """Why ``method`` cannot run on ``task`` (None when it can).
+
+    A trainer class may say so itself with a ``supports(task) -> bool`` classmethod; MaxEnt
+    IRL (``rpcl.baselines.maxent``) builds a tabular model of the discrete MountainCar and
+    refuses any other task when it is constructed, so it is checked here by name.
+    """
+    from rpcl import baselines
+
+    if method not in baselines.BASELINES:
+        return None
+    cls = baselines.baseline_class(method)
+    supports = getattr(cls, "supports", None)
+    if callable(supports):
+        return None if supports(task) else f"{method} does not support {task.task_id}"
+    if method == "maxent" and not (task.name == "mountaincar" and task.action_spec.discrete):
+        return "maxent needs a tabular model: it runs on the discrete mountaincar only"
+    return None
 
 
 def variant_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
@@ -427,17 +495,27 @@ def expand(suite: Suite) -> Expansion:
                 )
             )
         learn_from = entry.demonstrator if entry.demonstrator in drivable else None
-        seen: dict[tuple, int] = {}  # (method, config json) -> index into cells
+        seen: dict[tuple, list[int]] = {}  # (method, config json) -> indices into cells
         for group in suite.groups:
             for method in group.methods:
                 if method not in methods_known:
                     continue
                 if entry.methods is not None and method not in entry.methods:
                     continue
+                if group.robots is not None and entry.task not in group.robots:
+                    continue
+                why = method_supports(method, task)
+                if why:
+                    note = f"{entry.task}: {method} skipped ({why})"
+                    if note not in notes:
+                        notes.append(note)
+                    continue
+                seeds = group.seeds or suite.seeds
+                budget = group.budget(task.task_id, entry.episodes)
                 for variant in group.variants:
                     overrides = {**entry.overrides, **variant_overrides(suite.variants[variant])}
-                    if entry.episodes is not None:
-                        overrides["episodes"] = entry.episodes
+                    if isinstance(budget, int):
+                        overrides["episodes"] = budget
                     try:
                         config = build_config(task, method, overrides)
                     except Exception as exc:
@@ -455,16 +533,15 @@ def expand(suite: Suite) -> Expansion:
                     cfg = _jsonable(config.as_dict())
                     ident = (method, json.dumps(cfg, sort_keys=True))
                     if ident in seen:
-                        for seed_offset in range(len(suite.seeds)):
-                            i = seen[ident] + seed_offset
+                        for i in seen[ident]:
                             old = cells[i]
                             if variant not in old.aliases and variant != old.variant:
                                 cells[i] = Cell.from_dict(
                                     {**old.to_dict(), "aliases": [*old.aliases, variant]}
                                 )
                         continue
-                    seen[ident] = len(cells)
-                    for seed in suite.seeds:
+                    seen[ident] = list(range(len(cells), len(cells) + len(seeds)))
+                    for seed in seeds:
                         cells.append(
                             Cell(
                                 robot=task.task_id,
