@@ -26,9 +26,12 @@ A reference file is TOML::
 
     [[expect]]                      # an absolute bound
     robot = "*"                     # any robot / method: counts over the whole store
-    metric = "failed"
-    op = "=="
+    metric = "crashed"              # failed = diverged (training blew up: a result) +
+    op = "=="                       # crashed (any other error)
     value = 0
+
+``collapses`` counts a group's seeds whose final policy collapsed late
+(:func:`benchmarks.report.late_collapse`).
 
 ``no-worse`` and ``better`` follow the task's score direction (``>=`` / ``>`` where higher
 is better, ``<=`` / ``<`` where lower is). The check exits 1 with a readable table of
@@ -47,7 +50,7 @@ from typing import Any
 
 SCORE_METRICS = ("mean", "median", "iqm", "iqm_low", "iqm_high", "min", "max")
 RATE_METRICS = ("win", "tie", "loss", "success_rate", "cap_share", "demo_cap_share")
-COUNT_METRICS = ("failed", "missing", "n_seeds", "n_states")
+COUNT_METRICS = ("failed", "diverged", "crashed", "missing", "n_seeds", "n_states", "collapses")
 METRICS = (*SCORE_METRICS, *RATE_METRICS, *COUNT_METRICS, "std", "seed_std")
 OPS = {
     ">=": operator.ge,
@@ -141,19 +144,33 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
 
 
 def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> float | None:
-    if metric in ("failed", "missing"):
+    if metric in ("failed", "diverged", "crashed", "missing"):
+        from benchmarks.store import divergence
+
         if method == "*":
             variant = "*"
-        items = res.failed if metric == "failed" else res.missing
+        if metric == "missing":
+            items = [k[:3] for k in res.missing]
+        else:
+            keep = {
+                "failed": lambda r: True,
+                "diverged": lambda r: divergence(r.error) is not None,
+                "crashed": lambda r: divergence(r.error) is None,
+            }[metric]
+            items = [(r.robot, r.method, r.variant) for r in res.failed if keep(r)]
         n = 0
-        for it in items:
-            r, m, v = (it.robot, it.method, it.variant) if metric == "failed" else it[:3]
+        for r, m, v in items:
             if robot in ("*", r) and method in ("*", m) and variant in ("*", v):
                 n += 1
         return float(n)
     g = res.group(robot, method, variant)
     if g is None:
         return None
+    if metric == "collapses":
+        from benchmarks.report import seed_stability
+
+        seeds = [seed_stability(r, res.tasks[robot]) for r in g.records]
+        return float(sum(1 for st in seeds if st is not None and st.collapse))
     value = g.stats.get(metric)
     return None if value is None else float(value)
 
@@ -171,7 +188,16 @@ def evaluate_expectation(res: Any, e: Expectation) -> Outcome:
     info = res.tasks.get(e.robot)
     hib = info.higher_is_better if info else True
     if e.metric not in SCORE_METRICS:
-        hib = e.metric not in ("loss", "std", "seed_std", "failed", "missing")
+        hib = e.metric not in (
+            "loss",
+            "std",
+            "seed_std",
+            "failed",
+            "diverged",
+            "crashed",
+            "missing",
+            "collapses",
+        )
     measured = _metric(res, e.robot, e.method, e.variant, e.metric)
     if measured is None:
         return Outcome(e, False, None, "-", "no results for this robot/method/variant")

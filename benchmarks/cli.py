@@ -37,8 +37,8 @@ def _command(args: Any, preset: str, out: Path, workers: int | None) -> str:
 
 def cli_bench(args: Any) -> int:
     """Run a suite: ``args.preset``, ``args.backend``, ``args.workers``, ``args.out``
-    (and optionally ``args.address`` for Ray). Returns 0 when every cell is done, 1 when
-    some failed, 130 when interrupted."""
+    (and optionally ``args.address`` for Ray). Returns 0 when every cell is done or its
+    training diverged, 1 when some failed otherwise, 130 when interrupted."""
     preset = getattr(args, "preset", None) or "quick"
     # -- perf hook (owner: benchmarks/perf.py): not a suite, the performance figures --------
     if preset in ("perf", "perf-quick"):
@@ -60,15 +60,17 @@ def cli_bench(args: Any) -> int:
         address=getattr(args, "address", None),
         command=_command(args, preset, out, workers),
     )
+    diverged = getattr(stats, "diverged", 0)
     print(
         f"rpcl bench: suite {suite.name!r}: {stats.done} cells run, {stats.skipped} already "
-        f"stored, {stats.failed} failed, {stats.wall_time_s / 60:.1f} min; "
-        f"report {out / 'report.md'}"
+        f"stored, {stats.failed} failed ({diverged} of them diverged in training), "
+        f"{stats.wall_time_s / 60:.1f} min; report {out / 'report.md'}"
     )
     if stats.interrupted:
         print("rpcl bench: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
-    return 1 if stats.failed else 0
+    # A diverged training is a result (shown as "diverged" in the tables), not an error.
+    return 1 if stats.failed - diverged else 0
 
 
 def cli_check(args: Any) -> int:
