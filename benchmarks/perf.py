@@ -134,18 +134,21 @@ def raw_single_throughput(task: Any, control_steps: int, reset_every: int = 200)
     nq = sim.nq
     qpos0, qvel0 = s0[0, :nq].copy(), s0[0, nq:].copy()
     data.ctrl[:] = 0.0
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for i in range(control_steps):
         if i % reset_every == 0:
             data.qpos[:] = qpos0
             data.qvel[:] = qvel0
         mujoco.mj_step(model, data, nsub)
     wall = time.perf_counter() - start
+    cpu = max(time.process_time() - cpu, 1e-9)
     return {
         "control_steps": control_steps,
         "frame_skip": nsub,
         "wall_time_s": wall,
+        "cpu_time_s": cpu,
         "steps_per_s": control_steps / wall,
+        "cpu_steps_per_s": control_steps / cpu,
         "us_per_step": 1e6 * wall / control_steps,
     }
 
@@ -308,7 +311,8 @@ def training_figures(
             profiler.disable()
     stats = pstats.Stats(profiler)
     raw = max(raw_before, raw_after, key=lambda r: r["steps_per_s"])
-    wall = clock["wall_s"]
+    raw_cpu = max(raw_before["cpu_steps_per_s"], raw_after["cpu_steps_per_s"])
+    wall, cpu = clock["wall_s"], clock["cpu_s"]
     steps = int(summary["env_steps"])
     rate = steps / wall
     ran = int(summary["episodes"])
@@ -329,6 +333,11 @@ def training_figures(
         "raw_before_steps_per_s": raw_before["steps_per_s"],
         "raw_after_steps_per_s": raw_after["steps_per_s"],
         "ratio_to_raw": rate / raw["steps_per_s"],
+        # CPU time is what the run itself consumed; on a shared machine it is the better
+        # estimate of the wall time on a dedicated core.
+        "cpu_steps_per_s": steps / cpu,
+        "raw_single_cpu_steps_per_s": raw_cpu,
+        "cpu_ratio_to_raw": (steps / cpu) / raw_cpu,
         "us_per_step": 1e6 * per_step,
         "target_episodes": TRAIN_EPISODES_TARGET,
         "target_wall_s": TRAIN_WALL_TARGET_S,
@@ -346,16 +355,18 @@ def training_figures(
     }
     if ran >= TRAIN_EPISODES_TARGET:
         figures["wall_for_target_s"] = wall * TRAIN_EPISODES_TARGET / ran
+        figures["cpu_for_target_s"] = cpu * TRAIN_EPISODES_TARGET / ran
         figures["wall_for_target_kind"] = "measured"
     else:
         # Extrapolated, and labelled so: linear in episodes (a lower bound while episodes
         # still lengthen as the policy improves), and every further episode at the full
         # 1000 steps at the measured cost per step (an upper bound).
         figures["wall_for_target_s"] = per_episode * TRAIN_EPISODES_TARGET
+        figures["cpu_for_target_s"] = cpu / max(1, ran) * TRAIN_EPISODES_TARGET
         figures["wall_for_target_kind"] = f"extrapolated linearly from {ran} episodes"
-        figures["wall_for_target_upper_s"] = wall + (TRAIN_EPISODES_TARGET - ran) * (
-            task.time_limit * per_step
-        )
+        more = (TRAIN_EPISODES_TARGET - ran) * task.time_limit
+        figures["wall_for_target_upper_s"] = wall + more * per_step
+        figures["cpu_for_target_upper_s"] = cpu + more * cpu / max(1, steps)
     return figures
 
 
@@ -417,17 +428,22 @@ def hot_path_figures(steps: int = 20_000, repeats: int = 3) -> dict[str, Any]:
     parts = {"raw": raw, "acting": acting, "task_step": task_step, "observe": observing,
              "run_episode": episodes}  # fmt: skip
     best: dict[str, float] = {}
+    best_cpu: dict[str, float] = {}
     for _ in range(max(1, repeats)):
         for name, fn in parts.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             n = fn()
             us = 1e6 * (time.perf_counter() - t) / n
+            cpu_us = 1e6 * (time.process_time() - c) / n
             best[name] = min(best.get(name, float("inf")), us)
-    raw_us = best["raw"]
+            best_cpu[name] = min(best_cpu.get(name, float("inf")), cpu_us)
+    raw_us, raw_cpu = best["raw"], max(best_cpu["raw"], 1e-9)
     return {
         "steps": steps,
         "us_per_step": best,
         "in_raw_steps": {k: v / raw_us for k, v in best.items()},
+        "cpu_us_per_step": best_cpu,
+        "cpu_in_raw_steps": {k: v / raw_cpu for k, v in best_cpu.items()},
         "run_episode_ratio_to_raw": raw_us / best["run_episode"],
     }
 
@@ -727,7 +743,9 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
         rows.append(_row(
             f"eval {robot}/{f['policy']}: wall ({steps})", f["eval_wall_time_s"], "s",
             f"raw batched mj_step {f['raw_wall_time_s']:.3f} s", f["eval_over_raw_wall"],
-            wall_target, met, f"cpu share {f['cpu_share']:.2f}",
+            wall_target, met,
+            f"cpu share {f['cpu_share']:.2f} (est. on a free core "
+            f"{f['eval_wall_time_s'] * min(1.0, f['cpu_share']):.2f} s)",
         ))  # fmt: skip
         rows.append(_row(
             f"eval {robot}/{f['policy']}: steps/s", f["eval_steps_per_s"], "steps/s",
@@ -745,19 +763,26 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
             f"mean episode {tr['mean_episode_length']:.0f} steps, cpu share "
             f"{tr['cpu_share']:.2f}",
         ))  # fmt: skip
-        raw_floor = TRAIN_EPISODES_TARGET * tr["mean_episode_length"] / tr["raw_single_steps_per_s"]
-        kind = tr["wall_for_target_kind"]
-        upper = tr.get("wall_for_target_upper_s")
-        note = kind + (f"; upper bound (all further episodes 1000 steps) {upper:.0f} s"
-                       if upper else "")  # fmt: skip
         rows.append(_row(
-            f"training: wall for {TRAIN_EPISODES_TARGET} episodes", tr["wall_for_target_s"], "s",
-            f"{TRAIN_EPISODES_TARGET} ep x mean length at raw speed "
-            f"{raw_floor:.1f} s",
-            tr["wall_for_target_s"] / TRAIN_WALL_TARGET_S, f"≤ {TRAIN_WALL_TARGET_S:.0f} s",
-            tr["wall_for_target_s"] <= TRAIN_WALL_TARGET_S,
-            note + " (ratio column: to the target)",
+            "training: env steps per CPU second", tr["cpu_steps_per_s"], "steps/s",
+            f"raw 1-copy mj_step per CPU s {tr['raw_single_cpu_steps_per_s']:,.0f}/s",
+            tr["cpu_ratio_to_raw"], "—", None, "CPU time: insensitive to waiting for a core",
         ))  # fmt: skip
+        raw_floor = TRAIN_EPISODES_TARGET * tr["mean_episode_length"] / tr["raw_single_steps_per_s"]
+        floor = f"physics alone {raw_floor:.1f} s ({TRAIN_EPISODES_TARGET} ep x mean length)"
+        kind = tr["wall_for_target_kind"]
+        for clock in ("wall", "cpu"):
+            value = tr[f"{clock}_for_target_s"]
+            upper = tr.get(f"{clock}_for_target_upper_s")
+            note = f"{kind}; {value / TRAIN_WALL_TARGET_S:.1f}x the target"
+            if upper:
+                note += f"; upper bound (all further episodes 1000 steps) {upper:.0f} s"
+            what = "wall" if clock == "wall" else "CPU time (dedicated-core estimate)"
+            rows.append(_row(
+                f"training: {what} for {TRAIN_EPISODES_TARGET} episodes", value, "s", floor,
+                value / raw_floor if raw_floor > 0 else None, f"≤ {TRAIN_WALL_TARGET_S:.0f} s",
+                value <= TRAIN_WALL_TARGET_S, note,
+            ))  # fmt: skip
         p = tr["profile"]
         for group in ("physics", "acting", "learning", "bookkeeping"):
             rows.append(_row(
@@ -774,6 +799,8 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
             rows.append(_row(
                 f"hot path: {part} per step", us[part], "µs",
                 f"raw 1-copy mj_step {us['raw']:.2f} µs", hp["in_raw_steps"][part], "—", None,
+                f"CPU time: {hp['cpu_us_per_step'][part]:.2f} µs = "
+                f"{hp['cpu_in_raw_steps'][part]:.2f} raw steps",
             ))  # fmt: skip
     ctl = fig.get("control") or {}
     if ctl.get("mpc"):

@@ -25,9 +25,9 @@ def test_run_perf_tiny_writes_table_and_files(tmp_path):
         assert key in ev
     assert any("nope" in s for s in fig["eval"]["skipped"])
     tr = fig["training"]
-    for key in ("steps_per_s", "raw_single_steps_per_s", "ratio_to_raw", "wall_for_target_s",
-                "wall_for_target_upper_s", "profile"):  # fmt: skip
-        assert key in tr
+    keys = ["steps_per_s", "raw_single_steps_per_s", "ratio_to_raw", "wall_for_target_s"]
+    keys += ["wall_for_target_upper_s", "cpu_for_target_s", "cpu_ratio_to_raw", "profile"]
+    assert set(keys) <= set(tr)
     shares = [tr["profile"][f"{g}_share"] for g in ("physics", "acting", "learning", "bookkeeping")]
     assert abs(sum(shares) - 1.0) < 1e-9 and all(s >= 0 for s in shares[:3])
     assert set(fig["hot_path"]["in_raw_steps"]) >= {"acting", "task_step", "run_episode"}
