@@ -788,6 +788,18 @@ class Progress:
 
 
 # -- a whole suite --------------------------------------------------------------------------
+DEFAULT_EPISODE_S = 0.2  # seconds per training episode when a suite gives no hint
+
+
+def expected_cost_s(suite: Any, cell: Cell) -> float:
+    """Rough seconds of a training cell: E x the robot block's ``episode_s`` hint."""
+    from benchmarks.suite import robot_entry
+
+    entry = robot_entry(suite, cell.robot) if hasattr(suite, "robots") else None
+    per = (entry.episode_s if entry is not None else None) or DEFAULT_EPISODE_S
+    return float(cell.episodes or 0) * per
+
+
 def make_jobs(cells: list[Cell], out: Path, src_hash: str) -> list[Job]:
     """Jobs (cell, store key, run directory) for ``cells`` under ``out``."""
     jobs = []
@@ -835,8 +847,9 @@ def run_suite(
     # Done cells, and cells whose training diverged (deterministic: a re-run diverges again).
     done_keys = store.done_keys() | store.diverged_keys()
     todo = [j for j in jobs if j.key not in done_keys]
-    # Training cells first, longest first: the short demonstrator cells fill the gaps.
-    todo.sort(key=lambda j: (j.cell.kind != "train", -(j.cell.episodes or 0)))
+    # Training cells first, longest first (E x the robot's seconds-per-episode hint): the
+    # short demonstrator cells fill the gaps at the end.
+    todo.sort(key=lambda j: (j.cell.kind != "train", -expected_cost_s(suite, j.cell)))
     workers = int(workers or suite.workers or os.cpu_count() or 1)
     stats = RunStats(total=len(jobs), skipped=len(jobs) - len(todo))
     store.set_meta("suite", {"name": suite.name, "source": suite.source, "text": suite.text})

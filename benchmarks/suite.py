@@ -31,6 +31,9 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
     overrides = {}            # config overrides for every learning cell of this robot
     methods = ["rpcl"]        # optional: only these methods on this robot
     surface = { x = "x", y = "theta", x_range = [-2.4, 2.4], y_range = [-0.21, 0.21] }
+    episode_s = 0.2           # optional: rough seconds per training episode (only orders
+                              # the cells, longest first, and seeds the time estimate)
+    eval_states = 50          # optional: this robot's evaluation states (default: suite's)
 
 Robots that are not registered (not installed yet), demonstrators that do not drive a task,
 methods the trainer does not know and methods that do not apply to a robot (MaxEnt IRL
@@ -74,6 +77,7 @@ class RobotEntry:
     methods: tuple[str, ...] | None = None
     eval_states: int | None = None
     surface: dict[str, Any] = field(default_factory=dict)
+    episode_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -348,6 +352,9 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         episodes = r.get("episodes")
         if episodes is not None and (not isinstance(episodes, int) or episodes < 1):
             raise SuiteError(f"{source}: robot {r['task']!r}: episodes must be a positive int")
+        episode_s = r.get("episode_s")
+        if episode_s is not None and (not isinstance(episode_s, (int, float)) or episode_s <= 0):
+            raise SuiteError(f"{source}: robot {r['task']!r}: episode_s must be positive")
         robots.append(
             RobotEntry(
                 task=str(r["task"]),
@@ -358,6 +365,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
                 methods=tuple(r["methods"]) if "methods" in r else None,
                 eval_states=r.get("eval_states"),
                 surface=dict(r.get("surface") or {}),
+                episode_s=float(episode_s) if episode_s is not None else None,
             )
         )
     if not robots:

@@ -110,8 +110,25 @@ def test_bad_override_fails_before_running():
 def test_presets_parse_and_expand():
     assert {"quick", "paper"} <= set(preset_names())
     quick = expand(load_suite("quick"))
-    assert {c.robot for c in quick.cells} == {"cartpole", "mountaincar", "mountaincar-continuous"}
-    assert sum(c.kind == "train" for c in quick.cells) == 3 * 2 * 2
+    robots = {c.robot for c in quick.cells}
+    assert {"cartpole", "mountaincar", "mountaincar-continuous"} <= robots
+    train = {(c.robot, c.method, c.variant, c.seed) for c in quick.cells if c.kind == "train"}
+    for robot in ("cartpole", "mountaincar"):
+        for method in ("rpcl", "ac-env"):
+            assert {(robot, method, "default", s) for s in (0, 1)} <= train
+        for method in ("rpcl-rho0", "constant-reward", "frozen-reward", "bc", "gail"):
+            assert (robot, method, "default", 0) in train
+        assert (robot, "max-margin", "default", 0) in train
+        assert (robot, "rpcl", "paper-literal", 0) in train
+    assert ("mountaincar", "maxent", "default", 0) in train
+    assert not any(t[:2] == ("cartpole", "maxent") for t in train)
+    assert any("maxent skipped" in n for n in quick.notes)
+    assert not any(c.robot == "mountaincar-continuous" and c.kind == "train" for c in quick.cells)
+    if "walker" in robots:  # registered on this installation
+        assert {t[1] for t in train if t[0] == "walker"} == {"rpcl", "ac-env"}
+    if "crazyflie" in robots:
+        assert {t[1] for t in train if t[0] == "crazyflie"} == {"rpcl", "ac-env"}
+        assert "demonstrator:mpc" in {c.method for c in quick.cells}
     paper = load_suite("paper")
     assert paper.seeds == (0, 1, 2, 3, 4) and paper.eval_states == 1000
     cells = expand(paper).cells
@@ -127,3 +144,52 @@ def test_preset_path_and_unknown(tmp_path):
     assert load_suite(str(path)).name == "t"
     with pytest.raises(SuiteError, match="unknown preset"):
         load_suite("no-such-preset")
+
+
+def test_group_seeds_episodes_robots_and_unsupported_methods():
+    suite = parse_suite(
+        """
+        name = "g"
+        seeds = [0, 1, 2]
+        eval_states = 5
+        [[group]]
+        methods = ["rpcl"]
+        [[group]]
+        methods = ["bc", "maxent"]
+        seeds = [0]
+        episodes = "default"
+        [[group]]
+        methods = ["ac-env"]
+        seeds = [1]
+        episodes = { mountaincar = 4 }
+        robots = ["mountaincar"]
+        [[robot]]
+        task = "cartpole"
+        demonstrator = "lqr-paper"
+        episodes = 7
+        [[robot]]
+        task = "mountaincar"
+        demonstrator = "energy"
+        episodes = 9
+        [[robot]]
+        task = "mountaincar-continuous"
+        demonstrator = "energy"
+        methods = []
+        """
+    )
+    exp = expand(suite)
+    cells = {(c.robot, c.method, c.seed): c for c in exp.cells if c.kind == "train"}
+    assert {s for (r, m, s) in cells if (r, m) == ("cartpole", "rpcl")} == {0, 1, 2}
+    assert cells[("cartpole", "bc", 0)].episodes == 100  # BC's own default, not E = 7
+    assert cells[("mountaincar", "maxent", 0)].episodes == 200
+    assert ("cartpole", "maxent", 0) not in cells
+    assert any(n.startswith("cartpole: maxent skipped") for n in exp.notes)
+    assert [k for k in cells if k[1] == "ac-env"] == [("mountaincar", "ac-env", 1)]
+    assert cells[("mountaincar", "ac-env", 1)].episodes == 4
+    assert not any(c.robot == "mountaincar-continuous" and c.kind == "train" for c in exp.cells)
+    assert any(c.method == "demonstrator:energy" and c.robot == "mountaincar-continuous"
+               for c in exp.cells)  # fmt: skip
+    with pytest.raises(SuiteError, match="episodes must be"):
+        parse_suite('[[group]]\nmethods=["rpcl"]\nepisodes="x"\n[[robot]]\ntask="cartpole"')
+    with pytest.raises(SuiteError, match="seeds must be"):
+        parse_suite('[[group]]\nmethods=["rpcl"]\nseeds=[1, 1]\n[[robot]]\ntask="cartpole"')
