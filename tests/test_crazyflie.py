@@ -156,6 +156,28 @@ def test_batched_copies_match_a_single_copy(task: Crazyflie) -> None:
     assert np.allclose(batched, np.repeat(alone, B, axis=0), rtol=0, atol=1e-9)
 
 
+def test_batched_rotor_forces_equal_the_mjcf_actuators() -> None:
+    """A batch applies the rotor wrench as a body force (no O(B²) site transmission); it must
+    match the single copy's MJCF motor actuators for any thrusts, at any attitude."""
+    task = Crazyflie("thrust")
+    rng = np.random.default_rng(5)
+    states = random_states(rng, 3)
+    states[:, 2] += 2.0  # in the air
+    commands = rng.uniform(0, 1, (3, 4))
+    batch = task.make_simulator(3)
+    assert batch.model.nu == 0 and not batch.native
+    batch.set_state(states)
+    for _ in range(10):
+        task.step(batch, commands)
+    for i in range(3):
+        single = task.make_simulator(1)
+        assert single.native
+        single.set_state(states[i : i + 1])
+        for _ in range(10):
+            task.step(single, commands[i : i + 1])
+        assert np.allclose(batch.get_state()[i], single.get_state()[0], rtol=0, atol=1e-9)
+
+
 def test_start_states_and_observation(task: Crazyflie) -> None:
     states = task.evaluation_states(200)
     assert np.all(np.abs(states[:, 0] + 1.2) <= 0.1)

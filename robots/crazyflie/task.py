@@ -26,6 +26,7 @@ four rotor thrusts. Mass and inertia come from the Pinocchio model of the same M
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -60,13 +61,14 @@ def quat_to_rot(quat: np.ndarray) -> np.ndarray:
     )
 
 
-def rotor_wrench_matrix(model: mujoco.MjModel) -> np.ndarray:
+def rotor_wrenches(model: mujoco.MjModel) -> np.ndarray:
     """Body-frame wrench per newton of each rotor command, read from the MJCF actuators.
 
-    Returns the ``(4, nu)`` map from rotor thrusts to ``(F_z, tau_x, tau_y, tau_z)`` about
-    the body origin: the force is the actuator gear's force part along the site axes, the
-    torque its torque part plus the lever arm of the site (``r × F``). Only the first ``nu``
-    actuators of a single-copy model are read.
+    Returns the ``(6, nu)`` map from rotor thrusts to the wrench ``(force, torque)`` about
+    the body origin, both in the body frame: the force is the actuator gear's force part
+    along the site axes, the torque its torque part plus the site's lever arm (``r × F``).
+    This is exactly what MuJoCo's site transmission applies (for a body whose frame is its
+    only body frame, as here).
     """
     cols = []
     for i in range(model.nu):
@@ -78,8 +80,16 @@ def rotor_wrench_matrix(model: mujoco.MjModel) -> np.ndarray:
         rot = rot.reshape(3, 3)
         force = rot @ model.actuator_gear[i, :3]
         torque = rot @ model.actuator_gear[i, 3:] + np.cross(model.site_pos[site], force)
-        cols.append([force[2], *torque])
+        cols.append([*force, *torque])
     return np.array(cols).T
+
+
+def rotor_wrench_matrix(model: mujoco.MjModel) -> np.ndarray:
+    """The ``(4, nu)`` mixer: rotor thrusts to ``(F_z, tau_x, tau_y, tau_z)`` (body frame)."""
+    wrench = rotor_wrenches(model)
+    if np.any(np.abs(wrench[:2]) > 1e-12):
+        raise RobotError("rotor thrusts must act along the body z axis")
+    return wrench[2:]
 
 
 class CrazyflieSimulator(MujocoSimulator):
@@ -88,6 +98,14 @@ class CrazyflieSimulator(MujocoSimulator):
     ``airborne[i]`` records that copy ``i`` has risen above the take-off height since its
     state was last set: a touchdown counts only after a take-off, so the start on the floor
     is not a landing. ``set_state`` resets it from the given state.
+
+    Rotor thrusts go in through :meth:`apply_thrust`. A single copy uses the MJCF's motor
+    actuators. A batch applies the same wrench as a body force (``xfrc_applied``): in
+    MuJoCo 4.0.1 a site transmission computes a dense ``3 × nv`` Jacobian for every actuator,
+    ``O(nu · nv) = O(B²)`` per step — 160 ms of a 230 ms physics step at ``B = 1000`` — while
+    the body force costs ``O(B)``. The wrench is the actuators' own (:func:`rotor_wrenches`:
+    gear, site, ``ctrlrange``), and ``tests/test_crazyflie.py`` checks that a batch evolves as
+    the single copy does.
     """
 
     def __init__(
@@ -96,21 +114,30 @@ class CrazyflieSimulator(MujocoSimulator):
         single: mujoco.MjModel,
         batch_size: int,
         takeoff_height: float,
+        rotors: mujoco.MjModel,
     ) -> None:
         super().__init__(model, single, batch_size)
         self.takeoff_height = takeoff_height
         self.airborne = np.zeros(batch_size, dtype=bool)
-        # Map each foot geom to its copy; the floor is the one geom of the world body.
+        # Map each geom to its copy (-1 for the world); the floor is the world's contact geom.
         copy_of_body = np.full(model.nbody, -1)
+        self.bodies = np.zeros(batch_size, dtype=np.int64)
         for body in range(1, model.nbody):
             jnt = model.body_jntadr[body]
             if jnt >= 0:
                 copy_of_body[body] = model.jnt_qposadr[jnt] // self.nq
+                self.bodies[copy_of_body[body]] = body
         self.geom_copy = copy_of_body[model.geom_bodyid]
         floors = np.flatnonzero((model.geom_bodyid == 0) & (model.geom_contype > 0))
         if len(floors) != 1:
             raise RobotError(f"a crazyflie batch needs exactly one floor geom, found {len(floors)}")
         self.floor = int(floors[0])
+        # Rotor model, from the single copy's actuators.
+        self.native = model.nu == batch_size * rotors.nu
+        self.wrench = rotor_wrenches(rotors)
+        self.thrust_low = rotors.actuator_ctrlrange[:, 0].copy()
+        self.thrust_high = rotors.actuator_ctrlrange[:, 1].copy()
+        self.com = rotors.body_ipos[rotors.body_jntadr >= 0][0].copy()
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         super().set_state(state, rows)
@@ -119,6 +146,22 @@ class CrazyflieSimulator(MujocoSimulator):
             self.airborne[:] = up
         else:
             self.airborne[rows] = up[rows]
+
+    def apply_thrust(self, thrust: np.ndarray) -> None:
+        """Set the rotor thrusts ``(B, 4)`` (N) for the next physics steps."""
+        if self.native:
+            self.ctrl[:] = thrust
+            return
+        thrust = np.clip(thrust, self.thrust_low, self.thrust_high)  # as ctrlrange clamps
+        body = thrust @ self.wrench.T  # (B, 6) body-frame wrench about the body origin
+        # The attitude at the current qpos, as the next mj_step's kinematics will see it
+        # (data.xmat still holds the previous step's).
+        R = quat_to_rot(self.qpos[:, 3:7])
+        force = np.einsum("bij,bj->bi", R, body[:, :3])
+        # xfrc_applied acts at the centre of mass: move the torque there from the origin.
+        torque = np.einsum("bij,bj->bi", R, body[:, 3:] - np.cross(self.com, body[:, :3]))
+        self.data.xfrc_applied[self.bodies, :3] = force
+        self.data.xfrc_applied[self.bodies, 3:] = torque
 
     def on_floor(self) -> np.ndarray:
         """Boolean ``(B,)``: some geom of copy ``i`` touches the floor now."""
@@ -209,27 +252,42 @@ class Crazyflie(MujocoTask):
         return offset
 
     def replica_spec(self, batch_size: int) -> mujoco.MjSpec:
-        """``batch_size`` drones over a single floor (one plane, not one per copy).
+        """``batch_size`` drones over a single floor, rotors driven as body forces.
 
-        Planes are infinite for collision: ``B`` coincident floors would give every foot ``B``
-        contacts, multiplying the ground reaction and the solver's work.
+        One floor, not one per copy: planes are infinite for collision, so ``B`` coincident
+        floors would give every foot ``B`` contacts, multiplying the ground reaction and the
+        solver's work. No actuators: see :class:`CrazyflieSimulator` (the ``O(B²)`` site
+        transmission); their wrench is applied by :meth:`CrazyflieSimulator.apply_thrust`.
         """
-        spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
-        for geom in list(spec.geoms):
-            if geom.name.endswith("floor") and geom.name != "floor":
-                spec.delete(geom)
-        return spec
+        robot = self.load_spec()  # the drone alone: no floor, no actuators
+        for actuator in list(robot.actuators):
+            robot.delete(actuator)
+        robot.delete(robot.geom("floor"))
+        world = self.load_spec()  # the floor, options and defaults, without the drone
+        for actuator in list(world.actuators):
+            world.delete(actuator)
+        world.delete(world.body("cf2"))
+        # Deleting B - 1 floors from a replicated spec is quadratic (10 s at B = 300); this
+        # attaches the floor-less copies to the one floor instead (2 s at B = 1000).
+        world.copy_during_attach = True
+        world.attach(
+            replicate(robot, batch_size, self.copy_spacing),
+            prefix="batch_",
+            frame=world.worldbody.add_frame(),
+        )
+        return world
 
     def make_simulator(self, batch_size: int) -> CrazyflieSimulator:
         if batch_size == 1:
-            model = self.model
+            model, single = self.model, self.model
         else:
             key = (str(self.model_path), batch_size)
             if key not in _REPLICAS:
                 spec = self.replica_spec(batch_size)
                 _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
             model = _REPLICAS[key]
-        sim = CrazyflieSimulator(model, self.model, batch_size, self.takeoff_height)
+            single = self._model_without_rotors
+        sim = CrazyflieSimulator(model, single, batch_size, self.takeoff_height, self.model)
         sim.offset[:] = self.copy_offsets(batch_size)
         # Copy i's free-joint reference position must be exactly its offset, else states of
         # different copies would not mean the same thing.
@@ -237,6 +295,13 @@ class Crazyflie(MujocoTask):
         if not np.allclose(qpos0 - self.model.qpos0, sim.offset, atol=1e-12):
             raise RobotError("replicated crazyflie copies are not where copy_offsets says")
         return sim
+
+    @cached_property
+    def _model_without_rotors(self) -> mujoco.MjModel:
+        spec = self.load_spec()
+        for actuator in list(spec.actuators):
+            spec.delete(actuator)
+        return compile_spec(spec, str(self.model_path))
 
     # -- initial states -----------------------------------------------------------------
     def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -316,11 +381,12 @@ class Crazyflie(MujocoTask):
         if tracking:
             v_ref = self.velocity_setpoint(action)
         else:
-            sim.ctrl[:] = self.thrust_from_action(action)
+            thrust = self.thrust_from_action(action)
         for _ in range(self.frame_skip):
-            if tracking:
-                q = sim.qpos
-                sim.ctrl[:] = self.rotor_thrusts(v_ref, q[:, 3:7], sim.qvel[:, :3], sim.qvel[:, 3:])
+            if tracking:  # the inner loop runs at the physics rate
+                q, v = sim.qpos, sim.qvel
+                thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
+            sim.apply_thrust(thrust)  # a body force in a batch: re-applied at each attitude
             mujoco.mj_step(sim.model, sim.data)
             z = sim.qpos[:, 2] - sim.offset[:, 2]
             sim.airborne |= z > self.takeoff_height
