@@ -1382,7 +1382,9 @@ def render_report(
         f"* Source hash of the last session: `{last.get('source_hash', '?')}`; "
         f"command: `{last.get('command', '?')}`.",
         f"* Cells: {sum(len(g.records) for g in res.groups.values())} done, "
-        f"{len(res.failed)} failed, {len(res.missing)} missing.",
+        f"{len(res.failed)} failed ({sum(1 for r in res.failed if divergence(r.error))} "
+        f"of them diverged in training), {len(res.missing)} missing.",
+        *budget_lines(res),
         "",
     ]
     if res.notes:
@@ -1450,6 +1452,31 @@ def render_report(
         lines += ["## Suite definition", "", f"From `{suite.source}`:", "", "```toml"]
         lines += [suite.text.strip(), "```", ""]
     return "\n".join(lines)
+
+
+def budget_lines(res: Results) -> list[str]:
+    """Per task: each learning method's seeds and budget E, as run (from the store)."""
+    lines = []
+    for robot in res.robots:
+        parts = []
+        keys = {(g.method, g.variant) for g in res.groups.values() if g.robot == robot}
+        keys |= {(r.method, r.variant) for r in res.failed if r.robot == robot}
+        for method, variant in sorted(keys):
+            if method.startswith(DEMONSTRATOR_PREFIX):
+                continue
+            g = res.groups.get((robot, method, variant))
+            recs = list(g.records if g else []) + res.failures(robot, method, variant)
+            seeds = sorted({r.seed for r in recs})
+            eps = sorted({r.cell.get("episodes") for r in recs if r.cell.get("episodes")})
+            name = method + ("" if variant == DEFAULT_VARIANT else f" [{variant}]")
+            e = "/".join(str(x) for x in eps) or "?"
+            parts.append(f"{name} E={e} × {len(seeds)} seed{'s' if len(seeds) != 1 else ''}")
+        if parts:
+            n = next((g.stats["n_states"] for g in res.groups.values() if g.robot == robot), "?")
+            lines.append(f"  * {robot} ({n} evaluation states): " + "; ".join(parts) + ".")
+    if lines:
+        lines.insert(0, "* Budgets as run (E: episodes, or BC epochs / MaxEnt iterations):")
+    return lines
 
 
 def _one_per_robot(res: Results) -> list[GroupResult]:
