@@ -155,13 +155,18 @@ def raw_single_throughput(task: Any, control_steps: int, reset_every: int = 200)
 
 # -- evaluation ---------------------------------------------------------------------------
 def eval_figures(
-    episodes: int | dict[str, int] = 1000, repeats: int = 3, robots: Sequence = EVAL_ROBOTS
+    episodes: int | dict[str, int] = 1000,
+    repeats: int | dict[str, int] = 3,
+    robots: Sequence = EVAL_ROBOTS,
 ) -> dict[str, Any]:
     """Paired-evaluation throughput of each registered robot against raw batched mj_step.
 
     Calls :func:`benchmarks.eval_throughput.measure` (``repeats`` interleaved runs of the
     evaluation and of the raw simulator on the same replicated model; the best of each).
-    ``episodes`` may be one number or a number per task id.
+    ``episodes`` and ``repeats`` may be one number or a number per task id (default 1000
+    and 1). The raw limit holds the control at zero: the drones then stand on the floor
+    (four foot contacts each) while the evaluated ones fly, so for the drone the "limit"
+    is a different regime and the ratio can exceed 1.
     """
     from benchmarks.eval_throughput import measure
 
@@ -172,8 +177,9 @@ def eval_figures(
             out["skipped"].append(f"{robot}: robot not registered (robots.robot_classes())")
             continue
         n = episodes.get(robot, 1000) if isinstance(episodes, dict) else episodes
+        reps = repeats.get(robot, 1) if isinstance(repeats, dict) else repeats
         with _clock() as clock:
-            fig = measure(robot, n, demonstrator, repeats)
+            fig = measure(robot, n, demonstrator, reps)
         fig["cpu_share"] = clock["cpu_share"]
         fig["eval_over_raw_wall"] = fig["eval_wall_time_s"] / fig["raw_wall_time_s"]
         out["robots"][robot] = fig
@@ -937,7 +943,16 @@ def run_perf(
         recorded there and the others still run), machine information.
     """
     defaults: dict[str, dict[str, Any]] = {
-        "eval": {"episodes": 1000, "repeats": 2 if quick else 3},
+        # 1000 x 1000 on the drone and the walker takes 10-40 min on a loaded 2-core machine
+        # (one repeat): the quick mode uses their first 100 states (labelled in the table).
+        "eval": {
+            "episodes": {
+                "cartpole": 1000,
+                "crazyflie": 100 if quick else 1000,
+                "walker": 100 if quick else 1000,
+            },
+            "repeats": {"cartpole": 2 if quick else 3, "crazyflie": 1, "walker": 1},
+        },
         "training": (
             {"episodes": 300, "raw_steps": 50_000}
             if quick
