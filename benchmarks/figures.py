@@ -361,8 +361,52 @@ def _learns_reward(g: Any) -> bool:
     return g.kind_is_train() and g.config.get("reward_source") == "learned"
 
 
+SCALE_STATES = 200  # evaluation initial states the snapshots' g is averaged over
+
+
+def snapshot_reward_scale(path: Path, observations: np.ndarray) -> float | None:
+    """Mean |g(s|φ)| of a snapshot's reward net over ``observations`` (None: no reward net).
+
+    Action features (``reward_input = "state_action"``) are set to zero, as in
+    :func:`reward_grid`.
+    """
+    import torch
+
+    from rpcl.checkpoint import load_checkpoint
+    from rpcl.config import make_config
+    from rpcl.networks import RewardNet
+
+    learner = load_checkpoint(path)
+    learner = learner.get("learner", learner)
+    weights = learner.get("reward")
+    if not weights or "config" not in learner:
+        return None
+    config = make_config(learner["config"])
+    first = next(k for k in weights if k.endswith("weight"))
+    inputs = int(weights[first].shape[1])
+    net = RewardNet(
+        inputs, config.reward_hidden, "tanh" if config.reward_scale == "tanh" else "none"
+    )
+    net.load_state_dict(weights)
+    net.eval()
+    feats = np.zeros((len(observations), inputs), dtype=np.float32)
+    feats[:, : observations.shape[1]] = observations
+    with torch.no_grad():
+        g = net(torch.as_tensor(feats)).numpy()
+    return float(np.mean(np.abs(g)))
+
+
 def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
-    """``reward_scale`` (mean |g|) of ``curve.csv`` vs episode, per seed, learned rewards."""
+    """The learned reward's scale over training, per seed, for the methods that learn g.
+
+    Top row: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest inventory
+    trajectory, every 50 episodes; not logged when the inventory keeps G values instead of
+    states, as the paper-literal reading does). Bottom row: mean |g| of each policy
+    snapshot's reward net over the first ``SCALE_STATES`` fixed evaluation initial states
+    (one definition for every method, the paper-literal one included).
+    """
+    from robots import load_task
+
     robots = []
     for r in res.robots:
         gs = [g for g in res.groups.values() if g.robot == r and _learns_reward(g)]
@@ -371,11 +415,19 @@ def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
     if not robots:
         return []
     plt = _plt()
-    fig, axes = plt.subplots(1, len(robots), figsize=(5 * len(robots), 3.6), squeeze=False)
+    fig, axes = plt.subplots(
+        2, len(robots), figsize=(5 * len(robots), 6.8), squeeze=False, sharex="col"
+    )
     drawn = False
-    for ax, (robot, gs) in zip(axes[0], robots, strict=True):
+    for col, (robot, gs) in enumerate(robots):
+        top, bottom = axes[0][col], axes[1][col]
+        try:
+            task = load_task(robot)
+            n = min(SCALE_STATES, max(g.stats["n_states"] for g in gs))
+            obs = task.observe(task.evaluation_states(n))
+        except Exception:
+            obs = None
         styles = ["-", "--", ":", "-."]
-        positive = True
         for i, g in enumerate(sorted(gs, key=lambda g: (g.method, g.variant))):
             color = f"C{i % 10}"
             name = g.method + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
@@ -383,32 +435,43 @@ def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
                 d = _run_dir(res, rec)
                 if d is None:
                     continue
+                style = {"color": color, "ls": styles[k % len(styles)], "lw": 1.2}
                 ep = read_curve_pairs(d / "curve.csv", "reward_scale")
-                if not len(ep):
+                if len(ep):
+                    top.plot(ep[:, 0], ep[:, 1], label=f"{name} s{rec.seed}", **style)
+                    drawn = True
+                if obs is None:
                     continue
-                positive &= bool(np.all(ep[:, 1] > 0))
-                ax.plot(
-                    ep[:, 0],
-                    ep[:, 1],
-                    color=color,
-                    ls=styles[k % len(styles)],
-                    lw=1.2,
-                    label=f"{name} s{rec.seed}",
-                )
-                drawn = True
-        if positive and ax.lines:
-            ax.set_yscale("log")
-        ax.set_title(robot)
-        ax.set_xlabel("training episode")
-        ax.set_ylabel("mean |g| (newest inventory trajectory)")
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
+                points = []
+                for snap in rec.snapshots:
+                    path = d / str(snap.summary.get("file") or "")
+                    if path.is_file():
+                        v = snapshot_reward_scale(path, obs)
+                        if v is not None and np.isfinite(v):
+                            points.append((snap.episode, v))
+                if points:
+                    p = np.asarray(points)
+                    bottom.plot(p[:, 0], p[:, 1], marker="o", ms=3, label=f"{name} s{rec.seed}",
+                                **style)  # fmt: skip
+                    drawn = True
+        for ax in (top, bottom):
+            values = [y for line in ax.lines for y in line.get_ydata()]
+            if values and min(values) > 0:
+                ax.set_yscale("log")
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+        top.set_title(robot)
+        top.set_ylabel("mean |g|, newest inventory trajectory", fontsize=8)
+        bottom.set_ylabel(f"mean |g| of snapshots, {len(obs) if obs is not None else 0} "
+                          "eval. initial states", fontsize=8)  # fmt: skip
+        bottom.set_xlabel("training episode")
     if not drawn:
-        _plt().close(fig)
+        plt.close(fig)
         return []
     fig.suptitle(
-        "Scale of the learned reward over training (curve.csv reward_scale, every 50 episodes)",
+        "Scale of the learned reward over training (top: curve.csv reward_scale, every 50 "
+        "episodes; bottom: policy snapshots' reward nets)",
         fontsize=9,
     )
     return _save(fig, folder, "reward_scale")
