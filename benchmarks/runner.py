@@ -640,8 +640,16 @@ class Progress:
 
     DEMO_COST_S = 5.0
 
-    def __init__(self, jobs: list[Job], workers: int, skipped: int = 0, every_s: float = 60.0):
+    def __init__(
+        self,
+        jobs: list[Job],
+        workers: int,
+        skipped: int = 0,
+        every_s: float = 60.0,
+        hints: dict[str, float] | None = None,
+    ):
         self.jobs = jobs
+        self.hints = dict(hints or {})  # robot -> seconds per episode (the suite's episode_s)
         self.workers = max(1, workers)
         self.skipped = skipped
         self.every_s = every_s
@@ -721,6 +729,8 @@ class Progress:
                     observed.append((time.time() - t0) / n)
         if observed:
             return sum(observed) / len(observed)
+        if robot in self.hints:  # the suite's estimate for this robot
+            return self.hints[robot]
         # No cell of this robot yet: any robot's rate (finished cells, then running ones).
         every = [r for rs in self.rates.values() for r in rs]
         if not every:
@@ -870,7 +880,8 @@ def run_suite(
         f"{len(todo)} to run on {backend} with {workers} worker(s); results in {out}",
         file=sys.stderr,
     )
-    view = Progress(todo, workers, skipped=stats.skipped) if progress else None
+    hints = {e.task: e.episode_s for e in suite.robots if e.episode_s} if progress else {}
+    view = Progress(todo, workers, skipped=stats.skipped, hints=hints) if progress else None
     start = time.time()
 
     def on_start(job: Job) -> None:
