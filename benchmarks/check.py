@@ -167,9 +167,10 @@ def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> flo
     if g is None:
         return None
     if metric == "collapses":
-        from benchmarks.report import seed_stability
+        from benchmarks.report import demonstrator_scale, seed_stability
 
-        seeds = [seed_stability(r, res.tasks[robot]) for r in g.records]
+        scale = demonstrator_scale(res, robot)
+        seeds = [seed_stability(r, res.tasks[robot], scale) for r in g.records]
         return float(sum(1 for st in seeds if st is not None and st.collapse))
     value = g.stats.get(metric)
     return None if value is None else float(value)

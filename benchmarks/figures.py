@@ -353,7 +353,7 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
         "Policy snapshots on the fixed evaluation states (mean score; ★ final checkpoint)",
         fontsize=9,
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / (3.1 * nrows)))
     return _save(fig, folder, "snapshot_scores")
 
 

@@ -1032,10 +1032,15 @@ def table_demonstrators(res: Results) -> Table:
 
 # -- stability across training: final vs best snapshot -------------------------------------
 COLLAPSE_FRACTION = 0.5
+MIN_LEARNED_FRACTION = 0.1
 
 
 def late_collapse(
-    final: float, best: float | None, worst: float | None, higher_is_better: bool
+    final: float,
+    best: float | None,
+    worst: float | None,
+    higher_is_better: bool,
+    scale: float | None = None,
 ) -> bool | None:
     """The late-collapse rule: is the final policy much worse than the run's best snapshot?
 
@@ -1043,16 +1048,28 @@ def late_collapse(
     than ``COLLAPSE_FRACTION`` (50 %) of the distance of that best score from the task's
     reference worst score (:func:`worst_reference`: zero where higher is better, the time
     limit for steps-to-goal). For the cart-pole: best 1000 steps, collapse when the final
-    policy balances fewer than 500. A best that is no better than the worst has nothing to
-    lose (False). None when undefined (no snapshots, or no reference worst score).
+    policy balances fewer than 500. A best that never got away from the worst has nothing
+    to lose (False): with ``scale`` (the reference demonstrator's distance from the worst)
+    the best must be at least ``MIN_LEARNED_FRACTION`` (10 %) of it away from the worst —
+    a cart-pole seed whose best snapshot balanced 18 steps did not collapse when it ends at
+    9. None when undefined (no snapshots, or no reference worst score).
     """
     if best is None or worst is None:
         return None
     room = (best - worst) if higher_is_better else (worst - best)
-    if room <= 0:
+    if room <= 0 or (scale is not None and room < MIN_LEARNED_FRACTION * abs(scale)):
         return False
     drop = (best - final) if higher_is_better else (final - best)
     return bool(drop > COLLAPSE_FRACTION * room)
+
+
+def demonstrator_scale(res: Results, robot: str) -> float | None:
+    """The reference demonstrator's mean distance from the task's worst score."""
+    info = res.tasks.get(robot)
+    if info is None or info.worst is None:
+        return None
+    demo = res.group(robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
+    return None if demo is None else abs(demo.stats["mean"] - info.worst)
 
 
 @dataclass
@@ -1067,7 +1084,9 @@ class SeedStability:
     collapse: bool | None
 
 
-def seed_stability(rec: CellRecord, info: TaskInfo) -> SeedStability | None:
+def seed_stability(
+    rec: CellRecord, info: TaskInfo, scale: float | None = None
+) -> SeedStability | None:
     """Final and best-snapshot mean scores of one stored training cell."""
     if rec.final is None:
         return None
@@ -1083,7 +1102,7 @@ def seed_stability(rec: CellRecord, info: TaskInfo) -> SeedStability | None:
         snaps,
         best,
         best_ep,
-        late_collapse(final, best, info.worst, info.higher_is_better),
+        late_collapse(final, best, info.worst, info.higher_is_better, scale),
     )
 
 
@@ -1094,7 +1113,8 @@ def stability(res: Results) -> list[tuple[GroupResult, list[SeedStability]]]:
         for g in res.groups.values():
             if g.robot != robot or not g.kind_is_train():
                 continue
-            seeds = [x for r in g.records if (x := seed_stability(r, res.tasks[robot]))]
+            scale = demonstrator_scale(res, robot)
+            seeds = [x for r in g.records if (x := seed_stability(r, res.tasks[robot], scale))]
             out.append((g, seeds))
     order = {m: i for i, m in enumerate(["rpcl", *CONTROLS, *IRL_BASELINES])}
     robots = {r: i for i, r in enumerate(res.robots)}
@@ -1243,7 +1263,10 @@ def table_stability(res: Results) -> StabilityTable:
         f"than its best snapshot's by more than {COLLAPSE_FRACTION:.0%} of the distance "
         "between that best score and the task's worst reference score above — e.g. a "
         "cart-pole seed whose best snapshot balances 1000 steps and whose final policy "
-        "balances fewer than 500. A best no better than the worst cannot collapse.",
+        "balances fewer than 500. A best that never got away from the worst cannot "
+        f"collapse: it must be at least {MIN_LEARNED_FRACTION:.0%} of the reference "
+        "demonstrator's distance from the worst away from it (cart-pole with `lqr-paper` at "
+        "822: a best of at least 82 steps).",
     ]
     t = StabilityTable(
         "stability",

@@ -32,6 +32,11 @@ def test_late_collapse_rule_by_hand():
     assert late_collapse(1000.0, 1000.0, 1000.0, False) is False
     assert late_collapse(1.0, 2.0, None, False) is None
     assert late_collapse(1.0, None, 0.0, True) is None
+    # With the demonstrator's distance from the worst as scale (822 steps): a best of 18
+    # steps never got away from the worst, so ending at 8 is no collapse; 100 -> 40 is.
+    assert late_collapse(8.0, 18.0, 0.0, True) is True
+    assert late_collapse(8.0, 18.0, 0.0, True, scale=822.0) is False
+    assert late_collapse(40.0, 100.0, 0.0, True, scale=822.0) is True
 
 
 def test_divergence_reason():
