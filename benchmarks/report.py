@@ -161,6 +161,9 @@ class Results:
             and (r.variant == variant or variant in (r.cell.get("aliases") or ()))
         ]
 
+    def failures_of_robot(self, robot: str) -> list:
+        return [r for r in self.failed if r.robot == robot]
+
     @property
     def robots(self) -> list[str]:
         order = [e.task for e in self.suite.robots] if self.suite else []
@@ -788,7 +791,8 @@ def table3(res: Results) -> Table:
     methods = [m for m in order if m in learned] + [
         m for m in learned if m not in order and m not in CONTROLS
     ]
-    robots = res.robots
+    learners = {g.robot for g in res.groups.values() if g.kind_is_train()}
+    robots = [r for r in res.robots if r in learners or res.failures_of_robot(r)]
     header = ["Method", *robots]
     rows, groups = [], []
     extra = []
