@@ -9,7 +9,10 @@ hover, and the discrete Riccati (DARE) cost-to-go as terminal cost, so that the 
 the infinite-horizon LQR whenever no bound is active (Rawlings, Mayne & Diehl 2017, ch. 2).
 
 The QP is condensed (the states eliminated, ``x_k = Φ_k x_0 + Γ_k U``): its Hessian is
-constant and built once; each period only the linear term ``g = F x_0`` changes. The flight
+constant and converted to a CasADi matrix once; each period only the linear term
+``g = F x_0`` changes. Every solve is given a warm start, the previous plan shifted by one step
+and its bound multipliers; OSQP (``solver="osqp"``) uses it, while CasADi 3.8's DAQP interface
+(the default: exact dual active-set, 0.1–0.3 ms here) starts from scratch regardless. The flight
 plan is the paper's demonstrator's (take off, fly level to above the landing circle, then
 descend, Section 4.4); the set-point moves along it as a carrot limited to a few decimetres
 from the drone, so the linear model is never asked to plan a 1 m step.
@@ -177,6 +180,8 @@ class DroneMPC(Demonstrator):
         self._plan = np.zeros((B, self.horizon, self.model.actuation.shape[1]))
         self._lam = np.zeros_like(self._plan)
         self._have_plan = np.zeros(B, dtype=bool)
+        self._last_state = np.full((B, 13), np.nan)  # NaN never equals: the first call solves
+        self._last_thrust = np.tile(self.model.hover_thrust, (B, 1))
 
     def reference(self, state: np.ndarray) -> np.ndarray:
         """Carrot set-points ``(B, 3)`` along the flight plan; advances the phases."""
@@ -208,10 +213,14 @@ class DroneMPC(Demonstrator):
         ref = self.reference(state)
         x = error_state(state, ref)
         m = self.model
-        thrust = np.empty((len(state), self.nu))
-        for i in range(len(state)):
+        # Rows whose state has not changed (episodes that ended and are held by the
+        # evaluation loop) keep their last command instead of costing a solve.
+        unchanged = np.all(state == self._last_state, axis=1)
+        thrust = self._last_thrust.copy()
+        for i in np.flatnonzero(~unchanged):
             thrust[i] = m.hover_thrust + self.solve(x[i], i)[0]
         thrust = np.clip(thrust, m.thrust_low, m.thrust_high)
+        self._last_state, self._last_thrust = np.array(state, dtype=np.float64), thrust
         return (thrust - m.thrust_low) / (m.thrust_high - m.thrust_low)
 
     def params(self) -> dict[str, Any]:
