@@ -60,16 +60,13 @@ class DroneModel:
     @classmethod
     def from_task(cls, task: Task) -> DroneModel:
         """Read the model of ``task`` (a :class:`robots.crazyflie.task.Crazyflie`)."""
-        from robots.crazyflie.task import rotor_wrench_matrix
+        from robots.crazyflie.task import rotor_wrenches
 
         pin_model = task.pinocchio_model()
         if pin_model is None or pin_model.nv != 6:
             raise RobotError(f"{task.name}: the drone model needs one free-floating body")
         body = pin_model.inertias[1]
-        wrench = rotor_wrench_matrix(task.model)  # rows F_z, tau_x, tau_y, tau_z
-        actuation = np.zeros((6, wrench.shape[1]))
-        actuation[2] = wrench[0]
-        actuation[3:] = wrench[1:]
+        actuation = rotor_wrenches(task.model)  # body-frame (force, torque) per newton
         # Hover: the rotor thrusts whose wrench balances gravity at the neutral configuration.
         data = pin_model.createData()
         q0, v0 = pin.neutral(pin_model), np.zeros(6)
