@@ -67,9 +67,21 @@ class CartPole(MujocoTask):
         return action.reshape(-1, 1)
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
+        if sim.batch_size == 1:
+            return self._step_one(sim, action)
         sim.advance(self.control(action), self.frame_skip)
         over = np.abs(sim.qpos) > self._limits  # (B, 2): x and θ against their limits
         failed = over[:, 0] | over[:, 1]
         ones = np.ones(sim.batch_size)
         reached = np.zeros(sim.batch_size, dtype=bool)
         return StepResult(reward=ones, score=ones, failed=failed, reached=reached)
+
+    def _step_one(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
+        """:meth:`step` for one copy (training roll-outs), on Python floats: the same
+        control and the same failure test as the batched path, without its temporaries."""
+        a = action.item()
+        sim.advance(2.0 * a - 1.0 if self.action_spec.discrete else a, self.frame_skip)
+        (x, theta), (x_max, theta_max) = sim.qpos.tolist()[0], self._limits.tolist()
+        failed = np.array([abs(x) > x_max or abs(theta) > theta_max])
+        ones = np.ones(1)
+        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros(1, dtype=bool))
