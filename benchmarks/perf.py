@@ -528,12 +528,21 @@ episodes = {episodes}
 
 
 def _run_backend(jobs: list, backend: str, workers: int) -> dict[str, Any]:
+    import multiprocessing
+
     from benchmarks.runner import Runner
 
     results: list[dict[str, Any]] = []
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     Runner(backend, workers).run(jobs, lambda job: None, lambda job, r: results.append(r))
     wall = time.perf_counter() - start
+    for proc in multiprocessing.active_children():  # the pool does not wait: reap workers
+        proc.join(60)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU time of the reaped worker processes (local pool). Ray's workers are children of
+    # its raylet and are not reaped by this process: not counted.
+    child_cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     failed = [r.get("error") for r in results if r.get("status") != "done"]
     cell_s = [float(r.get("wall_time_s") or 0.0) for r in results]
     work_s = []  # training + evaluation inside each cell (its own timers)
@@ -558,6 +567,9 @@ def _run_backend(jobs: list, backend: str, workers: int) -> dict[str, Any]:
         "overhead_per_cell_literal_s": (wall - sum(cell_s)) / n,
         "in_cell_setup_per_cell_s": (sum(cell_s) - sum(work_s)) / n,
         "parallel_efficiency": sum(cell_s) / (workers * wall) if wall > 0 else float("nan"),
+        # Cores the workers actually got: their CPU time over the wall time (ideal: W).
+        "worker_cpu_s": child_cpu if backend == "local" else None,
+        "cores_used": child_cpu / wall if backend == "local" and wall > 0 else None,
     }
 
 
@@ -835,7 +847,10 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
             f"local-1 wall {su['runs'].get('local-1', {}).get('wall_s', float('nan')):.1f} s",
             r.get("speedup_vs_local_1"), f"speed-up ≈ {r['workers']}" if r["workers"] > 1 else "—",
             (r.get("speedup_vs_local_1", 0) >= 0.8 * r["workers"]) if r["workers"] > 1 else None,
-            f"parallel efficiency {r['parallel_efficiency']:.2f}; {r['failed']} failed",
+            f"parallel efficiency {r['parallel_efficiency']:.2f}; "
+            + (f"cores used {r['cores_used']:.2f} of {r['workers']}; "
+               if r.get("cores_used") else "")
+            + f"{r['failed']} failed",
         ))  # fmt: skip
         rows.append(_row(
             f"suite {name}: backend overhead per cell", r["overhead_per_cell_s"], "s",
@@ -904,6 +919,24 @@ def _markdown(fig: dict[str, Any], rows: list[dict[str, Any]]) -> str:
         "",
         format_table(rows, markdown=True),
     ]
+    missed = [r for r in rows if r["met"] is False]
+    if missed:
+        parts += ["", "## Targets missed", ""]
+        for r in missed:
+            parts.append(f"* {r['figure']}: {_fmt(r['value'])} {r['unit']} against {r['target']}"
+                         f" ({r['note']})")  # fmt: skip
+        if tr.get("profile"):
+            p = tr["profile"]
+            parts += ["", (
+                f"Training: physics (mj_step) is {p['physics_share']:.0%} of the profiled time; "
+                f"acting (NumPy policy forward and sampling, one row per call) "
+                f"{p['acting_share']:.0%}, learning (torch updates, once per episode) "
+                f"{p['learning_share']:.0%}, bookkeeping {p['bookkeeping_share']:.0%} (of which "
+                f"the task wrapper around mj_step {p['env_wrapper_share']:.0%}). One control "
+                f"step costs {tr['us_per_step']:.1f} µs wall against "
+                f"{tr['raw_single_us_per_step']:.1f} µs for the raw mj_step: the per-step Python "
+                "and NumPy calls of a one-copy roll-out, not the physics, set the rate."
+            )]  # fmt: skip
     if tr.get("profile"):
         p = tr["profile"]
         parts += ["", "## Training profile", "", "How time is attributed:", "",
@@ -960,7 +993,11 @@ def run_perf(
         ),
         "hot_path": {"steps": 10_000 if quick else 30_000},
         "control": {"mpc_states": 2 if quick else 5, "walker_steps": 300 if quick else 1000},
-        "suite": {"cells": 4, "episodes": 50 if quick else 150, "eval_states": 100},
+        "suite": {
+            "cells": 4,
+            "episodes": 200 if quick else 500,
+            "eval_states": 100 if quick else 1000,
+        },
         "memory": {"train_episodes": 100 if quick else 300},
     }
     for k, v in (sizes or {}).items():

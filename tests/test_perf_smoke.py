@@ -48,7 +48,7 @@ def test_suite_scaling_and_memory_tiny():
     su = perf.suite_scaling(cells=1, episodes=2, eval_states=2, configs=[("local", 1)])
     run = su["runs"]["local-1"]
     assert run["cells"] == 1 and run["failed"] == 0
-    for key in ("wall_s", "sum_cell_s", "overhead_per_cell_s", "speedup_vs_local_1"):
+    for key in ("wall_s", "sum_cell_s", "overhead_per_cell_s", "speedup_vs_local_1", "cores_used"):
         assert key in run
     mem = perf.memory_figures(train_episodes=1, worker_episodes=1, inventory_n=20, samples=50)
     assert mem["train"]["vm_hwm_kb"] > 0 and mem["worker"]["children_maxrss_kb"] > 0
