@@ -124,8 +124,8 @@ CREATE TABLE IF NOT EXISTS sessions (
 
 Key = tuple[str, str, str, int, str]
 
-# ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; the last good
-# checkpoint is kept in <path>" when a loss or a parameter becomes non-finite.
+# ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; <where the last
+# good checkpoint is>" when a loss or a parameter becomes non-finite.
 DIVERGED_MARK = "training diverged"
 
 
@@ -141,7 +141,8 @@ def divergence(error: str | None) -> str | None:
     lines = [ln for ln in error.strip().splitlines() if DIVERGED_MARK in ln]
     line = lines[-1]
     text = line[line.index(DIVERGED_MARK) + len(DIVERGED_MARK) :].strip()
-    return text.split("; the last good checkpoint")[0].strip() or "non-finite values"
+    # What follows the first ";" says where the last good checkpoint is: not a reason.
+    return text.split(";")[0].strip() or "non-finite values"
 
 
 @dataclass

@@ -15,7 +15,7 @@ from benchmarks.suite import parse_suite
 
 DIVERGED = (
     "Traceback (most recent call last):\n  ...\nrobots.base.RobotError: training diverged at "
-    "episode 12: actor loss is not finite (nan); the last good checkpoint is kept in x.pt"
+    "episode 12: actor loss is not finite (nan); no checkpoint had been written yet"
 )
 
 
