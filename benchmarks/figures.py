@@ -13,7 +13,9 @@
   late collapses marked, see ``benchmarks.report.late_collapse``).
 * Learned reward scale: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest
   inventory trajectory, logged every 50 episodes) against the episode, one line per seed,
-  for the methods whose reward is learned (RPCL, its variants, ``rpcl-rho0``).
+  for the methods whose reward is learned (RPCL, its variants, ``rpcl-rho0``); beneath it
+  the snapshots' mean |g| on fixed states and each episode's |learned return| (diverged
+  runs included).
 """
 
 from __future__ import annotations
@@ -332,7 +334,7 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
                     "late collapse",
                     (last, st.final),
                     textcoords="offset points",
-                    xytext=(-60, 8),
+                    xytext=(-60, -12),
                     fontsize=6,
                     color="crimson",
                 )
@@ -358,7 +360,14 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
 
 
 def _learns_reward(g: Any) -> bool:
-    return g.kind_is_train() and g.config.get("reward_source") == "learned"
+    """RPCL and its variants (``rpcl-rho0``): g(s|φ) learned; not the IRL baselines."""
+    from rpcl.baselines import BASELINES
+
+    return (
+        g.kind_is_train()
+        and g.method not in BASELINES
+        and g.config.get("reward_source") == "learned"
+    )
 
 
 SCALE_STATES = 200  # evaluation initial states the snapshots' g is averaged over
@@ -396,82 +405,111 @@ def snapshot_reward_scale(path: Path, observations: np.ndarray) -> float | None:
     return float(np.mean(np.abs(g)))
 
 
+def _learned_reward_runs(res: Any, robot: str) -> list[tuple[str, Any]]:
+    """``(label, record)`` of every run of ``robot`` whose reward is learned, the failed
+    (diverged) ones included: their curve shows how the reward drifted until it did."""
+    runs = []
+    for g in sorted(res.groups.values(), key=lambda g: (g.method, g.variant)):
+        if g.robot == robot and _learns_reward(g):
+            name = g.method + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
+            runs += [(name, r) for r in g.records]
+    for r in res.failed:
+        from rpcl.baselines import BASELINES
+
+        cfg = r.cell.get("config") or {}
+        learned = cfg.get("reward_source") == "learned" and r.method not in BASELINES
+        if r.robot == robot and r.kind == "train" and learned:
+            name = r.method + ("" if r.variant == DEFAULT_VARIANT else f" [{r.variant}]")
+            runs.append((name + " (diverged)", r))
+    return runs
+
+
 def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
     """The learned reward's scale over training, per seed, for the methods that learn g.
 
-    Top row: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest inventory
+    Row 1: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest inventory
     trajectory, every 50 episodes; not logged when the inventory keeps G values instead of
-    states, as the paper-literal reading does). Bottom row: mean |g| of each policy
-    snapshot's reward net over the first ``SCALE_STATES`` fixed evaluation initial states
-    (one definition for every method, the paper-literal one included).
+    states, as the paper-literal reading does). Row 2: mean |g| of each policy snapshot's
+    reward net over the first ``SCALE_STATES`` fixed evaluation initial states (one
+    definition for every method). Row 3: |G|, the learned discounted return of each
+    training episode (``learned_return``), every episode — the one trace a run that
+    diverged early (before its first snapshot) leaves.
     """
     from robots import load_task
 
-    robots = []
-    for r in res.robots:
-        gs = [g for g in res.groups.values() if g.robot == r and _learns_reward(g)]
-        if gs:
-            robots.append((r, gs))
+    robots = [(r, runs) for r in res.robots if (runs := _learned_reward_runs(res, r))]
     if not robots:
         return []
     plt = _plt()
     fig, axes = plt.subplots(
-        2, len(robots), figsize=(5 * len(robots), 6.8), squeeze=False, sharex="col"
+        3, len(robots), figsize=(5 * len(robots), 9.6), squeeze=False, sharex="col"
     )
     drawn = False
-    for col, (robot, gs) in enumerate(robots):
-        top, bottom = axes[0][col], axes[1][col]
+    for col, (robot, runs) in enumerate(robots):
+        top, middle, bottom = axes[0][col], axes[1][col], axes[2][col]
         try:
             task = load_task(robot)
-            n = min(SCALE_STATES, max(g.stats["n_states"] for g in gs))
-            obs = task.observe(task.evaluation_states(n))
+            n_states = [r.final.scores.size for _, r in runs if r.final is not None] or [1]
+            obs = task.observe(task.evaluation_states(min(SCALE_STATES, max(n_states))))
         except Exception:
             obs = None
+        names = list(dict.fromkeys(name.replace(" (diverged)", "") for name, _ in runs))
         styles = ["-", "--", ":", "-."]
-        for i, g in enumerate(sorted(gs, key=lambda g: (g.method, g.variant))):
-            color = f"C{i % 10}"
-            name = g.method + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
-            for k, rec in enumerate(g.records):
-                d = _run_dir(res, rec)
-                if d is None:
-                    continue
-                style = {"color": color, "ls": styles[k % len(styles)], "lw": 1.2}
-                ep = read_curve_pairs(d / "curve.csv", "reward_scale")
-                if len(ep):
-                    top.plot(ep[:, 0], ep[:, 1], label=f"{name} s{rec.seed}", **style)
-                    drawn = True
-                if obs is None:
-                    continue
-                points = []
-                for snap in rec.snapshots:
-                    path = d / str(snap.summary.get("file") or "")
-                    if path.is_file():
-                        v = snapshot_reward_scale(path, obs)
-                        if v is not None and np.isfinite(v):
-                            points.append((snap.episode, v))
-                if points:
-                    p = np.asarray(points)
-                    bottom.plot(p[:, 0], p[:, 1], marker="o", ms=3, label=f"{name} s{rec.seed}",
-                                **style)  # fmt: skip
-                    drawn = True
-        for ax in (top, bottom):
-            values = [y for line in ax.lines for y in line.get_ydata()]
-            if values and min(values) > 0:
+        seen: dict[str, int] = {}
+        for name, rec in runs:
+            base = name.replace(" (diverged)", "")
+            k = seen.get(base, 0)
+            seen[base] = k + 1
+            style = {
+                "color": f"C{names.index(base) % 10}",
+                "ls": styles[k % len(styles)],
+                "lw": 1.2,
+            }
+            label = f"{name} s{rec.seed}"
+            d = _run_dir(res, rec)
+            if d is None:
+                continue
+            ep = read_curve_pairs(d / "curve.csv", "reward_scale")
+            if len(ep):
+                top.plot(ep[:, 0], ep[:, 1], label=label, **style)
+                drawn = True
+            ret = read_curve_pairs(d / "curve.csv", "learned_return")
+            if len(ret):
+                bottom.plot(ret[:, 0], np.abs(ret[:, 1]), label=label, **style)
+                drawn = True
+            if obs is None:
+                continue
+            points = []
+            for snap in rec.snapshots:
+                path = d / str(snap.summary.get("file") or "")
+                if path.is_file():
+                    v = snapshot_reward_scale(path, obs)
+                    if v is not None and np.isfinite(v):
+                        points.append((snap.episode, v))
+            if points:
+                p = np.asarray(points)
+                middle.plot(p[:, 0], p[:, 1], marker="o", ms=3, label=label, **style)
+                drawn = True
+        for ax in (top, middle, bottom):
+            values = np.asarray([y for line in ax.lines for y in line.get_ydata()], dtype=float)
+            values = values[np.isfinite(values)]
+            if values.size and values.min() > 0 and values.max() / values.min() > 10:
                 ax.set_yscale("log")
             ax.grid(alpha=0.3)
             if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
+                ax.legend(fontsize=6)
         top.set_title(robot)
         top.set_ylabel("mean |g|, newest inventory trajectory", fontsize=8)
-        bottom.set_ylabel(f"mean |g| of snapshots, {len(obs) if obs is not None else 0} "
-                          "eval. initial states", fontsize=8)  # fmt: skip
+        n = len(obs) if obs is not None else 0
+        middle.set_ylabel(f"mean |g| of snapshots, {n} eval. initial states", fontsize=8)
+        bottom.set_ylabel("|G| of the training episode (learned return)", fontsize=8)
         bottom.set_xlabel("training episode")
     if not drawn:
         plt.close(fig)
         return []
     fig.suptitle(
         "Scale of the learned reward over training (top: curve.csv reward_scale, every 50 "
-        "episodes; bottom: policy snapshots' reward nets)",
+        "episodes; middle: the policy snapshots' reward nets; bottom: |learned return|)",
         fontsize=9,
     )
     return _save(fig, folder, "reward_scale")

@@ -313,11 +313,23 @@ def collect(
 
 
 # -- formatting -----------------------------------------------------------------------------
+def _digits(x: float) -> int:
+    """Decimals for a score of this size: 822, 66.1, 3.08, 0.084, 0.0030."""
+    a = abs(x)
+    if a >= 100:
+        return 0
+    if a >= 10:
+        return 1
+    if a >= 0.1 or a == 0:
+        return 2
+    return min(6, 1 - math.floor(math.log10(a)))
+
+
 def _num(x: float | None, digits: int | None = None) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "–"
     if digits is None:
-        digits = 0 if abs(x) >= 100 else 1 if abs(x) >= 10 else 2
+        digits = _digits(x)
     return f"{x:.{digits}f}"
 
 
@@ -332,7 +344,7 @@ def mean_std(g: GroupResult | None) -> str:
     if g is None:
         return "–"
     s = g.stats
-    digits = 0 if abs(s["mean"]) >= 100 else 1 if abs(s["mean"]) >= 10 else 2
+    digits = _digits(s["mean"])
     text = f"{_num(s['mean'], digits)} ± {_num(s['std'], digits)}"
     return text + (" †" if g.stale else "")
 
@@ -1208,10 +1220,21 @@ def table_stability(res: Results) -> StabilityTable:
         "mean best",
         "late collapses",
     ]
-    rows: list[list[str]] = []
+    keyed: list[tuple[tuple, list[str]]] = []
     per_seed: list[tuple[str, GroupResult, SeedStability]] = []
     extra = []
     listed = set()
+    robot_order = {r: i for i, r in enumerate(res.robots)}
+    method_order = {m: i for i, m in enumerate(["rpcl", *CONTROLS, *IRL_BASELINES])}
+
+    def order(robot: str, method: str, variant: str) -> tuple:
+        return (
+            robot_order.get(robot, 99),
+            method_order.get(method, 99),
+            variant != DEFAULT_VARIANT,
+            variant,
+        )
+
     for g, seeds in stability(res):
         label = METHOD_LABELS.get(g.method, g.method) + (
             "" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]"
@@ -1224,20 +1247,23 @@ def table_stability(res: Results) -> StabilityTable:
         count = f"{len(collapses)} of {len(defined)}" if defined else "–"
         if fails:
             count += f"; {failure_text(fails, len(fails) + len(seeds))}"
-        rows.append(
-            [
-                g.robot,
-                label,
-                ", ".join(str(st.seed) for st in seeds),
-                ", ".join(_num(st.final) for st in seeds),
-                ", ".join(
-                    f"{_num(st.best)} @ {st.best_episode}" if st.best is not None else "–"
-                    for st in seeds
-                ),
-                _num(float(np.mean([st.final for st in seeds]))) if seeds else "–",
-                _num(float(np.mean([st.best for st in have]))) if have else "–",
-                count,
-            ]
+        keyed.append(
+            (
+                order(g.robot, g.method, g.variant),
+                [
+                    g.robot,
+                    label,
+                    ", ".join(str(st.seed) for st in seeds),
+                    ", ".join(_num(st.final) for st in seeds),
+                    ", ".join(
+                        f"{_num(st.best)} @ {st.best_episode}" if st.best is not None else "–"
+                        for st in seeds
+                    ),
+                    _num(float(np.mean([st.final for st in seeds]))) if seeds else "–",
+                    _num(float(np.mean([st.best for st in have]))) if have else "–",
+                    count,
+                ],
+            )
         )
         per_seed += [(label, g, st) for st in seeds]
     for r in res.robots:  # groups that only failed
@@ -1246,9 +1272,11 @@ def table_stability(res: Results) -> StabilityTable:
             if not fails or (r, m, v) in listed:
                 continue
             listed.add((r, m, v))
-            rows.append([r, label, ", ".join(str(f.seed) for f in fails), "–", "–", "–", "–"])
-            rows[-1].append(failure_text(fails))
+            seeds_text = ", ".join(str(f.seed) for f in fails)
+            row = [r, label, seeds_text, "–", "–", "–", "–", failure_text(fails)]
+            keyed.append((order(r, m, v), row))
             extra.append(_failed_csv("stability", label, r, m, v, fails))
+    rows = [row for _, row in sorted(keyed, key=lambda t: t[0])]
     notes = []
     for robot in res.robots:
         info = res.tasks.get(robot)
