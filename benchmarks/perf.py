@@ -636,23 +636,38 @@ print(json.dumps({{"after_imports_kb": base, "vm_hwm_kb": _vm_status("VmHWM"),
 """
 
 _CHILD_WORKER = """
-import json, resource, sys, tempfile, warnings
+import json, os, threading, time, warnings
 warnings.simplefilter("ignore")
+from pathlib import Path
 from benchmarks.perf import SCALING_SUITE, _vm_status
 from benchmarks.runner import Runner, make_jobs
 from benchmarks.suite import expand, parse_suite, source_hash
 cells = expand(parse_suite(SCALING_SUITE.format(seeds=[0], eval_states={eval_states},
                                                 episodes={episodes}))).cells
+# A spawned worker starts as a fork of this process: its ru_maxrss counts this process's
+# pages at fork time. VmHWM is per address space (reset by exec): poll it for every child.
+peaks, done = {{}}, threading.Event()
+def watch():
+    me = str(os.getpid())
+    while not done.is_set():
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                status = Path(f"/proc/{{pid}}/status").read_text()
+            except OSError:
+                continue
+            if f"\\nPPid:\\t{{me}}\\n" in status:
+                hwm = _vm_status("VmHWM", pid) or 0
+                peaks[pid] = max(peaks.get(pid, 0), hwm)
+        time.sleep(0.05)
+threading.Thread(target=watch, daemon=True).start()
 res = []
-with tempfile.TemporaryDirectory() as tmp:
-    import pathlib
-    Runner("local", 1).run(make_jobs(cells, pathlib.Path(tmp), source_hash()),
+with __import__("tempfile").TemporaryDirectory() as tmp:
+    Runner("local", 1).run(make_jobs(cells, Path(tmp), source_hash()),
                            lambda j: None, lambda j, r: res.append(r))
-import multiprocessing  # the pool shuts down without waiting: reap its workers first
-for p in multiprocessing.active_children():
-    p.join(60)
+done.set()
 print(json.dumps({{"status": [r["status"] for r in res], "parent_hwm_kb": _vm_status("VmHWM"),
-                  "children_maxrss_kb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss}}))
+                  "worker_hwm_kb": max(peaks.values(), default=None),
+                  "poll_interval_s": 0.05}}))
 """
 
 
@@ -867,12 +882,14 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
             f"memory: training peak RSS ({t['episodes']} ep)", t["vm_hwm_kb"] / 1024, "MiB",
             f"after imports {t['after_imports_kb'] / 1024:.0f} MiB",
             t["vm_hwm_kb"] / t["after_imports_kb"], "—", None,
-            f"ru_maxrss {t['ru_maxrss_kb'] / 1024:.0f} MiB",
+            f"VmHWM; ru_maxrss {t['ru_maxrss_kb'] / 1024:.0f} MiB also counts the parent's "
+            "pages at fork",
         ))  # fmt: skip
         rows.append(_row(
-            f"memory: suite worker peak RSS ({w['episodes']} ep)", w["children_maxrss_kb"] / 1024,
+            f"memory: suite worker peak RSS ({w['episodes']} ep)", w["worker_hwm_kb"] / 1024,
             "MiB", f"suite process {w['parent_hwm_kb'] / 1024:.0f} MiB",
-            w["children_maxrss_kb"] / w["parent_hwm_kb"], "—", None, "RUSAGE_CHILDREN",
+            w["worker_hwm_kb"] / w["parent_hwm_kb"], "—", None,
+            f"VmHWM of the pool worker, polled every {w['poll_interval_s']} s",
         ))  # fmt: skip
         rows.append(_row(
             f"inventory N={inv['capacity']}: peak extra while sampling", inv["peak_extra_bytes"],

@@ -51,7 +51,7 @@ def test_suite_scaling_and_memory_tiny():
     for key in ("wall_s", "sum_cell_s", "overhead_per_cell_s", "speedup_vs_local_1", "cores_used"):
         assert key in run
     mem = perf.memory_figures(train_episodes=1, worker_episodes=1, inventory_n=20, samples=50)
-    assert mem["train"]["vm_hwm_kb"] > 0 and mem["worker"]["children_maxrss_kb"] > 0
+    assert mem["train"]["vm_hwm_kb"] > 0 and mem["worker"]["worker_hwm_kb"] > 0
     inv = mem["inventory"]
     assert inv["identity"] is True and inv["stored"] == 20
     rows = perf.build_rows({"suite": su, "memory": mem})
