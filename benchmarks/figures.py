@@ -534,6 +534,29 @@ def read_curve_pairs(path: Path, column: str) -> np.ndarray:
     return np.asarray(rows, dtype=float).reshape(-1, 2)
 
 
+def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
+    """The drone's landings and learned reward planes (Figs. 5, 4) and a walker filmstrip
+    (Fig. 6), from the suite's first RPCL run on each robot, on its evaluation states."""
+    from benchmarks.robot_figures import make_robot_figures
+
+    runs: dict[str, Path | None] = {}
+    n_states = 50
+    for robot in ("crazyflie", "walker"):
+        g = res.group(robot, "rpcl")
+        runs[robot] = _run_dir(res, g.records[0]) if g is not None and g.records else None
+        if g is not None and robot == "crazyflie":
+            n_states = int(g.stats["n_states"])
+    if runs["crazyflie"] is None and runs["walker"] is None:
+        return []
+    written = make_robot_figures(folder, runs["crazyflie"], runs["walker"], n_states)
+    return [
+        p
+        for k, v in written.items()
+        if k.startswith(("drone_", "walker_")) and isinstance(v, list)
+        for p in v
+    ]
+
+
 def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[str]]:
     """Every figure; a figure that fails is reported, never fatal."""
     out: dict[str, list[Path]] = {}
@@ -544,6 +567,10 @@ def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[st
         ("Paired comparison with the demonstrator", lambda: paired_comparison(res, folder)),
         ("Policy snapshots over training (stability)", lambda: snapshot_scores(res, folder)),
         ("Scale of the learned reward (mean |g|)", lambda: reward_scale_curves(res, folder)),
+        (
+            "Drone landings, drone reward planes, walker filmstrip (Figs. 4-6)",
+            lambda: robot_experiment_figures(res, folder),
+        ),
     ]
     for title, fn in jobs:
         try:
