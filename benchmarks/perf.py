@@ -545,7 +545,7 @@ def _run_backend(jobs: list, backend: str, workers: int) -> dict[str, Any]:
     child_cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     failed = [r.get("error") for r in results if r.get("status") != "done"]
     cell_s = [float(r.get("wall_time_s") or 0.0) for r in results]
-    work_s = []  # training + evaluation inside each cell (its own timers)
+    work_s = []  # training + final evaluation inside each cell (their own timers)
     for r in results:
         train = (r.get("train") or {}).get("wall_time_s") or 0.0
         evals = sum((e.get("summary") or {}).get("wall_time_s") or 0.0
@@ -565,7 +565,9 @@ def _run_backend(jobs: list, backend: str, workers: int) -> dict[str, Any]:
         # W cells at once, so the worker-seconds lost per cell are (W·wall − Σ) / cells.
         "overhead_per_cell_s": (workers * wall - sum(cell_s)) / n,
         "overhead_per_cell_literal_s": (wall - sum(cell_s)) / n,
-        "in_cell_setup_per_cell_s": (sum(cell_s) - sum(work_s)) / n,
+        # Inside run_cell but outside training and the final evaluation: imports, train_run's
+        # set-up, checkpoint loading, and the runner's evaluation of the policy snapshots.
+        "in_cell_other_per_cell_s": (sum(cell_s) - sum(work_s)) / n,
         "parallel_efficiency": sum(cell_s) / (workers * wall) if wall > 0 else float("nan"),
         # Cores the workers actually got: their CPU time over the wall time (ideal: W).
         "worker_cpu_s": child_cpu if backend == "local" else None,
@@ -618,6 +620,9 @@ def suite_scaling(
         base = runs["local-1"]["wall_s"]
         for r in runs.values():
             r["speedup_vs_local_1"] = base / r["wall_s"] if r["wall_s"] > 0 else float("nan")
+            # The speed-up the cores the workers got allow (other jobs share the machine).
+            if r.get("cores_used") and runs["local-1"].get("cores_used"):
+                r["speedup_limit_from_cores"] = r["cores_used"] / runs["local-1"]["cores_used"]
     return out
 
 
@@ -857,21 +862,26 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
         rows.append(_row("control", None, "", "—", None, "—", None, note))
     su = fig.get("suite") or {}
     for name, r in (su.get("runs") or {}).items():
+        limit = r.get("speedup_limit_from_cores")
+        cores = (f"; cores used {r['cores_used']:.2f} of {r['workers']}"
+                 if r.get("cores_used") else "")  # fmt: skip
         rows.append(_row(
-            f"suite {name}: wall ({r['cells']} cells)", r["wall_s"], "s",
-            f"local-1 wall {su['runs'].get('local-1', {}).get('wall_s', float('nan')):.1f} s",
-            r.get("speedup_vs_local_1"), f"speed-up ≈ {r['workers']}" if r["workers"] > 1 else "—",
+            f"suite {name}: speed-up vs local-1 ({r['cells']} cells)",
+            r.get("speedup_vs_local_1"), "x",
+            f"cores the workers got allow {limit:.2f}x" if limit else "ideal: workers",
+            r["speedup_vs_local_1"] / limit if limit else None,
+            f"≈ {r['workers']} (near-linear)" if r["workers"] > 1 else "—",
             (r.get("speedup_vs_local_1", 0) >= 0.8 * r["workers"]) if r["workers"] > 1 else None,
-            f"parallel efficiency {r['parallel_efficiency']:.2f}; "
-            + (f"cores used {r['cores_used']:.2f} of {r['workers']}; "
-               if r.get("cores_used") else "")
-            + f"{r['failed']} failed",
+            f"wall {r['wall_s']:.1f} s; parallel efficiency {r['parallel_efficiency']:.2f}"
+            f"{cores}; {r['failed']} failed",
         ))  # fmt: skip
         rows.append(_row(
             f"suite {name}: backend overhead per cell", r["overhead_per_cell_s"], "s",
             f"mean cell time {r['sum_cell_s'] / max(1, r['cells']):.1f} s",
             r["overhead_per_cell_s"] / max(1e-9, r["sum_cell_s"] / max(1, r["cells"])), "—",
-            None, f"in-cell set-up (imports, model) {r['in_cell_setup_per_cell_s']:.1f} s/cell",
+            None,
+            f"in the cell outside training and final evaluation (imports, set-up, snapshot "
+            f"evaluations) {r['in_cell_other_per_cell_s']:.1f} s/cell",
         ))  # fmt: skip
     for note in su.get("skipped") or []:
         rows.append(_row("suite", None, "", "—", None, "—", None, note))
