@@ -21,8 +21,6 @@ The training loop: E (``config.episodes``, ``--episodes``) epochs of shuffled mi
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +30,7 @@ from torch import nn
 
 from robots import Task
 from rpcl.actor_critic import check_finite
-from rpcl.baselines import BaselineConfig, demo_counts
+from rpcl.baselines import BaselineConfig, OfflineTrainer, demo_counts
 from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
 from rpcl.networks import Policy
@@ -70,7 +68,7 @@ class BCConfig(BaselineConfig):
         self.check_choice("continuous_loss", ("nll", "mse"))
 
 
-class BehaviourCloning:
+class BehaviourCloning(OfflineTrainer):
     """Fit π_θ to the demonstrations' actions; same interface as the actor-critic trainers.
 
     Parameters
@@ -147,7 +145,7 @@ class BehaviourCloning:
             out["train_action_mse"] = float(((mean - self.actions) ** 2).mean())
         return out
 
-    def train_epoch(self) -> dict[str, Any]:
+    def train_step(self) -> dict[str, Any]:
         """One pass over the dataset in shuffled minibatches of ``batch_size``."""
         self.episode += 1
         order = torch.as_tensor(self.rng.permutation(len(self.obs)))
@@ -169,20 +167,6 @@ class BehaviourCloning:
             "demonstrations": self.counts["demonstrations"],
             **self.last,
         }
-
-    def train(
-        self,
-        episodes: int | None = None,
-        callback: Callable[[dict[str, Any]], bool | None] | None = None,
-    ) -> dict[str, Any]:
-        """Run to ``episodes`` (default E) epochs; ``callback`` may stop."""
-        total = self.config.episodes if episodes is None else episodes
-        start = time.perf_counter()
-        while self.episode < total:
-            stats = self.train_epoch()
-            if callback is not None and callback(stats) is False:
-                break
-        return {**self.summary(), "wall_time_s": time.perf_counter() - start}
 
     def summary(self) -> dict[str, Any]:
         return {

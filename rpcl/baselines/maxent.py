@@ -37,8 +37,6 @@ Q_0; :func:`rpcl.checkpoint.load_policy` rebuilds :class:`TabularPolicy` from it
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,7 +46,7 @@ from scipy import sparse
 
 from robots import RobotError, Task
 from rpcl.actor_critic import NonFiniteError
-from rpcl.baselines import BaselineConfig, demo_counts
+from rpcl.baselines import BaselineConfig, OfflineTrainer, demo_counts
 from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
 
@@ -170,7 +168,7 @@ class TabularPolicy:
         return np.minimum((cdf < u).sum(axis=1), q.shape[1] - 1)
 
 
-class MaxEntIRL:
+class MaxEntIRL(OfflineTrainer):
     """Ziebart et al. 2008 on the discretised MountainCar; same interface as the trainers.
 
     Parameters
@@ -306,7 +304,7 @@ class MaxEntIRL:
         return self.reward()[: self.grid.n_cells].reshape(tuple(self.grid.bins))
 
     # -- the loop ---------------------------------------------------------------------------
-    def train_iteration(self) -> dict[str, Any]:
+    def train_step(self) -> dict[str, Any]:
         """One ascent step on ``L(θ)`` along ``(f̃ − Σ_s D_s f_s) / H``."""
         self.episode += 1
         log_pi = self.soft_value_iteration(self.reward())
@@ -328,20 +326,6 @@ class MaxEntIRL:
             "demonstrations": self.counts["demonstrations"],
             **self.last,
         }
-
-    def train(
-        self,
-        episodes: int | None = None,
-        callback: Callable[[dict[str, Any]], bool | None] | None = None,
-    ) -> dict[str, Any]:
-        """Run to ``episodes`` (default E) iterations; ``callback`` may stop."""
-        total = self.config.episodes if episodes is None else episodes
-        start = time.perf_counter()
-        while self.episode < total:
-            stats = self.train_iteration()
-            if callback is not None and callback(stats) is False:
-                break
-        return {**self.summary(), "wall_time_s": time.perf_counter() - start}
 
     def tabular_policy(self, greedy: bool = True) -> TabularPolicy:
         """The soft-optimal tabular policy of the current reward (Q_0)."""
