@@ -1,0 +1,82 @@
+"""Training fingerprints: the same seed gives the same numbers before and after the fast paths.
+
+Issue 14 rewrote the hot path of training (the drone's inner loop, the walker's wrapper, the
+MountainCar simulator, the one-row policy forward, the demonstrators' roll-outs). Each case
+below trains a few short episodes of RPCL on one robot and hashes everything the run learned
+and saw: the policy, critic and reward parameters, the margins D, the environment steps
+and the inventory's trajectories. The expected hashes were recorded on the code *before*
+those changes (main at 82931d6), so a fast path that changes any number, even in the last
+bit, fails here.
+
+Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the
+test short; the code paths are those of full-length training.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+import torch
+
+from robots import load_task
+from rpcl.config import default_config
+from rpcl.learner import RPCL
+from rpcl.sources import OnlineDemonstrations
+
+# (task id, demonstrator, episodes, time limit, config overrides)
+CASES = {
+    "cartpole": ("cartpole", "lqr-paper", 12, 300, {}),
+    "cartpole-continuous": ("cartpole-continuous", "lqr", 8, 200, {}),
+    "mountaincar": ("mountaincar", "energy", 6, 250, {}),
+    "mountaincar-continuous": ("mountaincar-continuous", "energy", 6, 250, {}),
+    "crazyflie": ("crazyflie", "pi", 4, 120, {}),
+    "crazyflie-continuous": ("crazyflie-continuous", "pi", 3, 120, {}),
+    "walker": ("walker", "gait", 4, 80, {"reward_steps": 2}),
+}
+
+
+def fingerprint(task_id: str, demonstrator: str, episodes: int, limit: int, overrides: dict) -> str:
+    """Hash of a short RPCL run: parameters, margins, step counts and inventory."""
+    from controllers import load_demonstrator
+
+    task = load_task(task_id)
+    task.time_limit = limit  # an instance attribute: shorter episodes, same code
+    config = default_config(task.name, episodes=episodes, **overrides)
+    source = OnlineDemonstrations(task, load_demonstrator(demonstrator, task), demonstrator)
+    learner = RPCL(task, config, source, seed=3)
+    learner.train()
+    h = hashlib.sha256()
+    for module in (learner.policy, learner.critic, learner.reward):
+        for name, tensor in module.state_dict().items():
+            h.update(name.encode())
+            h.update(tensor.detach().to(torch.float64).numpy().tobytes())
+    h.update(np.asarray(learner.margins, dtype=np.float64).tobytes())
+    h.update(str((learner.env_steps, learner.demonstrations_used)).encode())
+    for traj in learner.inventory.items:
+        h.update(traj.obs.tobytes())
+        h.update(np.asarray(traj.actions, dtype=np.float64).tobytes())
+        h.update(str((traj.failed, traj.reached, traj.truncated, traj.score)).encode())
+    return h.hexdigest()[:16]
+
+
+EXPECTED: dict[str, str] = {
+    "cartpole": "cd64101fdaf37ae4",
+    "cartpole-continuous": "235ce6763e6e2a3b",
+    "crazyflie": "977aabffcdc3ef4a",
+    "crazyflie-continuous": "cb7f2dd7874bd353",
+    "mountaincar": "05c7f3a5714d1d96",
+    "mountaincar-continuous": "c4fb19e738a49e52",
+    "walker": "617a6dc056701f32",
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_training_fingerprint(case: str) -> None:
+    assert fingerprint(*CASES[case]) == EXPECTED[case]
+
+
+if __name__ == "__main__":  # print the fingerprints (to record them)
+    for name in sorted(CASES):
+        print(f'    "{name}": "{fingerprint(*CASES[name])}",', flush=True)
