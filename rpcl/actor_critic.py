@@ -51,6 +51,19 @@ class DemonstrationSource(Protocol):
     def demonstrate(self, s0: np.ndarray) -> Trajectory: ...
 
 
+def demonstrate_all(source: DemonstrationSource, s0: np.ndarray) -> list[Trajectory]:
+    """``τ*`` for every row of ``s0``: one batch where the source has ``demonstrate_batch``.
+
+    A source may add ``demonstrate_batch(s0: (B, state_dim)) -> list[Trajectory]`` to run
+    its demonstrator on all initial states at once (:class:`rpcl.sources.OnlineDemonstrations`
+    does); any other source is asked once per state, in order.
+    """
+    batch = getattr(source, "demonstrate_batch", None)
+    if batch is not None:
+        return list(batch(s0))
+    return [source.demonstrate(row) for row in s0]
+
+
 def run_episode(
     task: Task,
     sim: Any,
@@ -91,6 +104,89 @@ def run_episode(
         truncated=truncated,
         score=score,
     )
+
+
+def run_episodes(
+    task: Task,
+    sim: Any,
+    act: Callable[[np.ndarray], np.ndarray],
+    s0: np.ndarray,
+) -> list[Trajectory]:
+    """Roll out ``act`` from every row of ``s0`` together, one episode per copy of ``sim``.
+
+    The batched form of :func:`run_episode`: ``sim`` holds ``B = len(s0)`` copies, ``act``
+    maps a batch of observation rows ``(B, obs_dim)`` to a batch of actions, and each
+    episode's :class:`Trajectory` has the fields and flags :func:`run_episode` gives it from
+    the same initial state. A copy whose episode has ended is held at its final state (as
+    :func:`rpcl.evaluation.rollout` does) while the others go on; its actions are ignored.
+
+    Parameters
+    ----------
+    task
+        The task (with its action variant).
+    sim
+        A simulator of ``len(s0)`` copies (``task.make_simulator(len(s0))``).
+    act
+        Batched actor; must return valid actions (as for :func:`run_episode`).
+    s0
+        Full initial states, shape ``(B, state_dim)``.
+
+    Returns
+    -------
+    list of Trajectory
+        One per row of ``s0``, in order.
+    """
+    B = len(s0)
+    sim.set_state(np.asarray(s0, dtype=np.float64).reshape(B, -1))
+    step, observe, limit = task.step, task.observe, task.time_limit
+    state = sim.get_state()
+    o = observe(state)
+    obs, actions, rewards = [o], [], []
+    alive = np.ones(B, dtype=bool)
+    failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
+    lengths, score = np.zeros(B, dtype=np.int64), np.zeros(B)
+    null = task.null_action(B)
+    for _ in range(limit):
+        a = act(o)
+        everyone = alive.all()
+        if not everyone:
+            a = np.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, null)
+        frozen = state
+        result = step(sim, a)
+        state = sim.get_state()
+        if not everyone:
+            state[~alive] = frozen[~alive]
+            sim.set_state(state, rows=~alive)
+        o = observe(state)
+        obs.append(o)
+        actions.append(a)
+        rewards.append(result.reward)
+        score[alive] += result.score[alive]
+        lengths[alive] += 1
+        ended = alive & (result.failed | result.reached)
+        failed |= ended & result.failed
+        reached |= ended & ~result.failed
+        alive &= ~ended
+        if not alive.any():
+            break
+    # As run_episode: the terminal score of the state each episode ended in, where the
+    # episode did not fail.
+    score += task.terminal_score(state, ~failed)
+    obs_all = np.stack(obs, axis=1).astype(np.float32)  # (B, T+1, obs_dim)
+    act_all = np.stack(actions, axis=1)  # (B, T, ...)
+    rew_all = np.stack(rewards, axis=1).astype(np.float32)
+    return [
+        Trajectory(
+            obs=obs_all[i, : lengths[i] + 1],
+            actions=act_all[i, : lengths[i]],
+            env_rewards=rew_all[i, : lengths[i]],
+            failed=bool(failed[i]),
+            reached=bool(reached[i]),
+            truncated=bool(alive[i]),  # still running at the time limit
+            score=float(score[i]),
+        )
+        for i in range(B)
+    ]
 
 
 class ActorCritic:
@@ -134,6 +230,7 @@ class ActorCritic:
         self.demonstrations_used = 0
         self.stopped_early = False
         self.sim = task.make_simulator(1)
+        self._batch_sims: dict[int, Any] = {}  # batch size -> simulator (reward steps)
         self._sync_actor()
 
     # -- acting ---------------------------------------------------------------------------
@@ -164,6 +261,23 @@ class ActorCritic:
         traj = run_episode(self.task, self.sim, act, s0)
         self.env_steps += traj.length
         return traj
+
+    def _episodes(self, actor: NumpyActor, greedy: bool, s0: np.ndarray) -> list[Trajectory]:
+        """One episode from each row of ``s0``, all stepped together (:func:`run_episodes`).
+
+        The ``len(s0)``-copy simulator is built once and kept: a scheduled reward step asks
+        for the same number of roll-outs every time (K, Algorithm 1 line 24).
+        """
+        if greedy:
+            act = lambda obs: actor.to_env(actor.greedy(obs))  # noqa: E731
+        else:
+            act = self._sampling_act(actor)
+        B = len(s0)
+        if B not in self._batch_sims:
+            self._batch_sims[B] = self.task.make_simulator(B)
+        trajs = run_episodes(self.task, self._batch_sims[B], act, s0)
+        self.env_steps += sum(t.length for t in trajs)
+        return trajs
 
     # -- the reward g(·|φ) on a trajectory ------------------------------------------------
     def reward_features(self, traj: Trajectory) -> torch.Tensor:

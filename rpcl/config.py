@@ -84,6 +84,14 @@ class RPCLConfig:
     # "frozen" (random reward net, never updated), "env" (AC with the env reward).
     reward_source: str = "learned"
     demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
+    # How a reward step with K > 1 runs its K θ⁺ roll-outs and K demonstrations (lines
+    # 24-27): "batched" steps them together (one K-copy simulator, one demonstrator batch),
+    # then takes the K φ steps in order; "sequential" runs each roll-out and demonstration
+    # just before its φ step, as the pseudocode is written. Both take the same inventory
+    # samples and s0 draws; a sampled θ⁺ roll-out draws other (equally distributed) action
+    # noise in a batch, and a batch of MuJoCo copies with contacts agrees with one copy to
+    # rounding. With K = 1 both are the same code.
+    reward_rollouts: str = "batched"
 
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -113,6 +121,7 @@ _CHOICES = {
     "s0": ("sample",),
     "reward_source": ("learned", "constant", "frozen", "env"),
     "input_scaling": ("task", "none"),
+    "reward_rollouts": ("batched", "sequential"),
 }
 
 

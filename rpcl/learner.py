@@ -26,6 +26,7 @@ from rpcl.actor_critic import (
     Trajectory,
     check_finite,
     check_finite_params,
+    demonstrate_all,
     make_optimizer,
     run_episode,
 )
@@ -136,16 +137,36 @@ class RPCL(ActorCritic):
         """Update φ K times by eq. 8, then decay ρ (lines 23-31)."""
         c = self.config
         plus_actor = NumpyActor(self.policy)  # line 23: θ⁺ ← θ
+        greedy = c.plus_rollout == "greedy"
         margins = []
-        for _ in range(c.reward_steps):  # lines 24 and 30: repeat K times
-            sampled = self.inventory.sample(c.n_samples, self.rng)  # line 25
-            s0 = self.draw_s0()  # line 26
-            plus = self._episode(plus_actor, greedy=c.plus_rollout == "greedy", s0=s0)
-            demo = None
+        if c.reward_rollouts == "batched" and c.reward_steps > 1:
+            # θ⁺ is fixed for the whole reward step (line 23), and the K inventory samples,
+            # s0 draws, θ⁺ roll-outs and demonstrations (lines 25-27) do not depend on φ:
+            # draw them all, run the roll-outs and the demonstrations as one batch each,
+            # then take the K φ steps (line 28) in order. The inventory samples and the s0
+            # draws come from their own streams in the sequential order; sampled θ⁺
+            # actions are drawn per step for the whole batch, so those differ from the
+            # sequential path's in value but not in distribution.
+            K = c.reward_steps
+            samples = [self.inventory.sample(c.n_samples, self.rng) for _ in range(K)]
+            s0 = np.stack([self.draw_s0() for _ in range(K)])
+            pluses = self._episodes(plus_actor, greedy, s0)
+            demos: list[Trajectory | None] = [None] * K
             if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration asked
-                demo = self.demonstrations.demonstrate(s0)  # line 27
-                self.demonstrations_used += 1
-            margins.append(self._phi_step(sampled, plus, demo))
+                demos = list(demonstrate_all(self.demonstrations, s0))
+                self.demonstrations_used += K
+            for sampled, plus, demo in zip(samples, pluses, demos, strict=True):
+                margins.append(self._phi_step(sampled, plus, demo))
+        else:
+            for _ in range(c.reward_steps):  # lines 24 and 30: repeat K times
+                sampled = self.inventory.sample(c.n_samples, self.rng)  # line 25
+                s0 = self.draw_s0()  # line 26
+                plus = self._episode(plus_actor, greedy=greedy, s0=s0)
+                demo = None
+                if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration
+                    demo = self.demonstrations.demonstrate(s0)  # line 27
+                    self.demonstrations_used += 1
+                margins.append(self._phi_step(sampled, plus, demo))
         self.rho *= c.eta  # line 31
         self.reward_updates += 1
         self.margins.extend(margins)

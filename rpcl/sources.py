@@ -58,18 +58,39 @@ class OnlineDemonstrations:
         self.count = 0
 
     def demonstrate(self, s0: np.ndarray) -> Trajectory:
+        return self.demonstrate_batch(s0[None, :])[0]
+
+    def demonstrate_batch(self, s0: np.ndarray) -> list[Trajectory]:
+        """``τ*`` from every row of ``s0`` ``(B, state_dim)``, the demonstrator run once on
+        the whole batch (one ``B``-copy simulator, one policy call per control step).
+
+        Parameters
+        ----------
+        s0
+            Initial states, shape ``(B, state_dim)``.
+
+        Returns
+        -------
+        list of Trajectory
+            One demonstration per row, in order, with its evaluation score.
+        """
         result = rollout(
             self.task,
             self.policy,
-            s0[None, :],
+            s0,
             policy_name=self.name,
             record=True,
             record_actions=True,
         )
-        self.count += 1
-        traj = _trajectory(self.task, result.trajectories[0], result.actions[0])
-        traj.score = float(result.scores[0])
-        return traj
+        self.count += len(s0)
+        out = []
+        for states, actions, score in zip(
+            result.trajectories, result.actions, result.scores, strict=True
+        ):
+            traj = _trajectory(self.task, states, actions)
+            traj.score = float(score)
+            out.append(traj)
+        return out
 
 
 class DatasetDemonstrations:

@@ -33,7 +33,7 @@ CASES = {
     "mountaincar-continuous": ("mountaincar-continuous", "energy", 6, 250, {}),
     "crazyflie": ("crazyflie", "pi", 4, 120, {}),
     "crazyflie-continuous": ("crazyflie-continuous", "pi", 3, 120, {}),
-    "walker": ("walker", "gait", 4, 80, {"reward_steps": 2}),
+    "walker": ("walker", "gait", 4, 80, {"reward_steps": 2, "reward_rollouts": "sequential"}),
 }
 
 
