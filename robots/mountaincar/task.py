@@ -1,11 +1,16 @@
 """MountainCar (Moore 1990) as the paper uses it (Section 4.2): steps to reach the goal.
 
 Not a rigid-body robot, so there is no MJCF and no Pinocchio model: the dynamics are
-gymnasium's own ``MountainCar-v0`` / ``MountainCarContinuous-v0`` classes, stepped as they
-are; this file adds the fixed initial-state set, start-state control and the score.
+gymnasium's ``MountainCar-v0`` / ``MountainCarContinuous-v0``. :class:`MountainCarBatch`
+steps them for a whole batch in NumPy, operation for operation as gymnasium's ``step``
+does (``tests/test_mountaincar.py`` checks it equal, bit for bit, to gymnasium's own
+environments, :class:`GymnasiumMountainCars`, on the fixed evaluation states); this file
+adds the fixed initial-state set, start-state control and the score.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from gymnasium.envs.classic_control.continuous_mountain_car import Continuous_MountainCarEnv
@@ -15,7 +20,8 @@ from robots.base import ActionSpec, RobotError, Simulator, StepResult, Task
 
 
 class GymnasiumMountainCars(Simulator):
-    """``B`` gymnasium MountainCar environments; state = ``(position, velocity)``."""
+    """``B`` gymnasium MountainCar environments stepped one by one: the reference that
+    :class:`MountainCarBatch` is tested against (too slow for evaluation: ~10 µs a step)."""
 
     def __init__(self, env_class: type, batch_size: int):
         self.envs = [env_class() for _ in range(batch_size)]
@@ -30,11 +36,144 @@ class GymnasiumMountainCars(Simulator):
                 dtype = np.float32 if isinstance(env, Continuous_MountainCarEnv) else np.float64
                 env.state = np.array(state[i], dtype=dtype)
 
-    def step(self, actions: list) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One gymnasium ``step`` per copy; returns ``(reward, terminated)`` arrays."""
         rewards, terminated = np.zeros(self.batch_size), np.zeros(self.batch_size, dtype=bool)
+        continuous = self.envs and isinstance(self.envs[0], Continuous_MountainCarEnv)
         for i, (env, a) in enumerate(zip(self.envs, actions, strict=True)):
+            a = np.asarray(a, dtype=np.float32).reshape(1) if continuous else int(a)
             _, rewards[i], terminated[i], _, _ = env.step(a)
         return rewards, terminated
+
+
+class MountainCarBatch(Simulator):
+    """``B`` MountainCars in NumPy: gymnasium's ``step``, vectorised over the batch.
+
+    The discrete variant (``MountainCar-v0``) keeps its state in float64 and computes in
+    float64, as gymnasium does. The continuous one (``MountainCarContinuous-v0``) keeps a
+    float32 state, and gymnasium's scalar code then computes in float32 wherever a float32
+    meets a Python float (NumPy's promotion rules): products, sums and comparisons are
+    float32, ``math.cos`` is float64 on the float32 argument, and an action outside
+    ``[-1, 1]`` is clipped to a Python float, whose product with the power stays float64.
+    Each of those is reproduced below, so the batch equals gymnasium bit for bit.
+
+    One copy (``B = 1``, training roll-outs) runs gymnasium's scalar arithmetic directly:
+    the same numbers without the per-call cost of NumPy on arrays of one element.
+    """
+
+    def __init__(self, continuous: bool, batch_size: int, goal_velocity: float = 0.0):
+        probe = (Continuous_MountainCarEnv if continuous else MountainCarEnv)(
+            goal_velocity=goal_velocity
+        )
+        self.continuous, self.batch_size = continuous, batch_size
+        self.min_position, self.max_position = probe.min_position, probe.max_position
+        self.max_speed, self.goal_position = probe.max_speed, probe.goal_position
+        self.goal_velocity = probe.goal_velocity
+        if continuous:
+            self.power, self.min_action, self.max_action = probe.power, -1.0, 1.0
+        else:
+            self.force, self.gravity = probe.force, probe.gravity
+        self.dtype = np.float32 if continuous else np.float64
+        self.position = np.zeros(batch_size, dtype=self.dtype)
+        self.velocity = np.zeros(batch_size, dtype=self.dtype)
+        # One copy: the state as gymnasium's scalars (float, or np.float32 when continuous).
+        self._p: float = 0.0
+        self._v: float = 0.0
+
+    def get_state(self) -> np.ndarray:
+        if self.batch_size == 1:
+            return np.array([[self._p, self._v]], dtype=np.float64)
+        return np.stack([self.position, self.velocity], axis=1).astype(np.float64)
+
+    def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
+        state = np.asarray(state)
+        if self.batch_size == 1:
+            if rows is None or rows[0]:
+                row = np.array(state[0], dtype=self.dtype)
+                self._p, self._v = (row[0], row[1]) if self.continuous else map(float, row)
+            return
+        cast = state.astype(self.dtype)
+        if rows is None:
+            self.position[:], self.velocity[:] = cast[:, 0], cast[:, 1]
+        else:
+            self.position[rows], self.velocity[rows] = cast[rows, 0], cast[rows, 1]
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance every copy one gymnasium step; returns ``(reward, terminated)``."""
+        if self.batch_size == 1:
+            reward, terminated = self._step_one(actions)
+            return np.array([reward]), np.array([terminated])
+        if self.continuous:
+            return self._step_continuous(np.asarray(actions, dtype=np.float32).reshape(-1))
+        return self._step_discrete(np.asarray(actions).reshape(-1))
+
+    def _step_discrete(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # mountain_car.py, step(): every operation in float64.
+        p, v = self.position, self.velocity
+        v = v + ((action - 1) * self.force + np.cos(3 * p) * (-self.gravity))
+        v = np.clip(v, -self.max_speed, self.max_speed)
+        p = np.clip(p + v, self.min_position, self.max_position)
+        v = np.where((p == self.min_position) & (v < 0), 0.0, v)
+        terminated = (p >= self.goal_position) & (v >= self.goal_velocity)
+        self.position, self.velocity = p, v
+        return np.full(self.batch_size, -1.0), terminated
+
+    def _step_continuous(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # continuous_mountain_car.py, step(), with NumPy's float32 promotion spelled out.
+        f32 = np.float32
+        p, v = self.position, self.velocity
+        # force = min(max(a, -1.0), 1.0): a float32 inside the bounds, else a Python float.
+        clipped = (a < self.min_action) | (a > self.max_action)
+        slope = 0.0025 * np.cos((f32(3) * p).astype(np.float64))  # math.cos: float64
+        inside = a * f32(self.power) - slope.astype(f32)  # float32 x float -> float32
+        bound = np.where(a < self.min_action, self.min_action, self.max_action)
+        outside = (bound * self.power - slope).astype(f32)  # all Python floats: float64
+        v = v + np.where(clipped, outside, inside)
+        speed = f32(self.max_speed)  # comparisons with a Python float happen in float32
+        v = np.where(v > speed, speed, v)
+        v = np.where(v < -speed, -speed, v)
+        p = p + v
+        p = np.where(p > f32(self.max_position), f32(self.max_position), p)
+        p = np.where(p < f32(self.min_position), f32(self.min_position), p)
+        v = np.where((p == f32(self.min_position)) & (v < 0), f32(0.0), v)
+        terminated = (p >= f32(self.goal_position)) & (v >= f32(self.goal_velocity))
+        a64 = a.astype(np.float64)
+        reward = np.where(terminated, 100.0, 0.0) - a64 * a64 * 0.1  # math.pow(a, 2) * 0.1
+        self.position, self.velocity = p.astype(f32), v.astype(f32)
+        return reward, terminated
+
+    def _step_one(self, action: np.ndarray) -> tuple[float, bool]:
+        """gymnasium's scalar ``step`` on the one copy (same types, same operations)."""
+        position, velocity = self._p, self._v
+        if self.continuous:
+            a = np.float32(np.asarray(action, dtype=np.float32).reshape(-1)[0])
+            force = min(max(a, self.min_action), self.max_action)
+            velocity += force * self.power - 0.0025 * math.cos(3 * position)
+            if velocity > self.max_speed:
+                velocity = self.max_speed
+            if velocity < -self.max_speed:
+                velocity = -self.max_speed
+            position += velocity
+            if position > self.max_position:
+                position = self.max_position
+            if position < self.min_position:
+                position = self.min_position
+            if position == self.min_position and velocity < 0:
+                velocity = 0
+            terminated = bool(position >= self.goal_position and velocity >= self.goal_velocity)
+            reward = (100.0 if terminated else 0.0) - math.pow(a, 2) * 0.1
+            self._p, self._v = np.float32(position), np.float32(velocity)
+            return reward, terminated
+        a = int(np.asarray(action).reshape(-1)[0])
+        velocity += (a - 1) * self.force + math.cos(3 * position) * (-self.gravity)
+        velocity = min(max(velocity, -self.max_speed), self.max_speed)  # np.clip of a float
+        position += velocity
+        position = min(max(position, self.min_position), self.max_position)
+        if position == self.min_position and velocity < 0:
+            velocity = 0.0
+        terminated = position >= self.goal_position and velocity >= self.goal_velocity
+        self._p, self._v = position, velocity
+        return -1.0, terminated
 
 
 class MountainCar(Task):
@@ -88,17 +227,17 @@ class MountainCar(Task):
             raise RobotError(f"mountaincar: |velocity| must be <= {self.max_speed}")
         return arr
 
-    def make_simulator(self, batch_size: int) -> GymnasiumMountainCars:
+    def make_simulator(self, batch_size: int) -> MountainCarBatch:
+        return MountainCarBatch(not self.action_spec.discrete, batch_size)
+
+    def gymnasium_simulator(self, batch_size: int) -> GymnasiumMountainCars:
+        """``batch_size`` of gymnasium's own environments: the reference dynamics."""
         return GymnasiumMountainCars(self.env_class, batch_size)
 
     def observe(self, state: np.ndarray) -> np.ndarray:
         return state.copy()
 
-    def step(self, sim: GymnasiumMountainCars, action: np.ndarray) -> StepResult:
-        if self.action_spec.discrete:
-            actions = [int(a) for a in action]
-        else:
-            actions = [np.asarray(a, dtype=np.float32).reshape(1) for a in action]
-        reward, reached = sim.step(actions)
+    def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
+        reward, reached = sim.step(action)
         ones = np.ones(sim.batch_size)
         return StepResult(reward=reward, score=ones, failed=np.zeros_like(reached), reached=reached)
