@@ -228,7 +228,7 @@ def collect(
     hash differs from the expected one (older code or configuration) is marked stale.
     """
     out = Path(out)
-    store = ResultStore(out)
+    store = ResultStore(out, readonly=True)  # reading a store never changes it
     try:
         if suite is None:
             meta = store.get_meta("suite")
@@ -1552,7 +1552,13 @@ def main(argv: list[str] | None = None) -> int:
     if not (Path(args.out) / "results.sqlite").exists():
         print(f"no results store in {args.out}", file=sys.stderr)
         return 2
-    print(write_report(args.out, figures=not args.no_figures))
+    from robots import RobotError
+
+    try:
+        print(write_report(args.out, figures=not args.no_figures))
+    except RobotError as exc:  # a damaged or foreign store: one line, exit 2
+        print(f"python -m benchmarks.report: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -49,7 +49,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from benchmarks.store import Evaluation, Key, ResultStore, Snapshot, divergence
+from benchmarks.store import (
+    STORE_NAME,
+    Evaluation,
+    Key,
+    ResultStore,
+    Snapshot,
+    divergence,
+    lock_results_dir,
+)
 from benchmarks.suite import Cell, source_hash
 
 FAULT_ENV = "RPCL_BENCH_FAULT"  # fault injection for tests: "crash:<glob>" or "raise:<glob>"
@@ -847,8 +855,29 @@ def run_suite(
     from benchmarks.suite import expand
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    # Everything that can refuse the run does so before --out is touched: the suite (every
+    # name resolved, every configuration valid), the store's integrity, the lock.
     expansion = expand(suite)
+    if (out / STORE_NAME).exists():
+        ResultStore(out, readonly=True).close()  # a damaged or foreign store: refused as is
+    with lock_results_dir(out):
+        return _run_locked(
+            suite, out, expansion, backend, workers, address, command, report, progress
+        )
+
+
+def _run_locked(
+    suite: Any,
+    out: Path,
+    expansion: Any,
+    backend: str,
+    workers: int | None,
+    address: str | None,
+    command: str,
+    report: bool,
+    progress: bool,
+) -> RunStats:
+    """:func:`run_suite` once the results directory is locked."""
     for note in expansion.notes:
         print(f"[rpcl bench] note: {note}", file=sys.stderr)
     src = source_hash()
@@ -865,6 +894,14 @@ def run_suite(
     store.set_meta("suite", {"name": suite.name, "source": suite.source, "text": suite.text})
     store.set_meta("notes", expansion.notes)
     store.set_meta("expected_keys", [list(j.key) for j in jobs])
+    for killed in store.mark_killed():
+        started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(killed["started_at"]))
+        print(
+            f"[rpcl bench] note: session {killed['id']} (started {started}) was killed "
+            f"mid-run after {killed['cells_run'] or 0} stored cell(s); its results are kept "
+            "and its unfinished cells resume",
+            file=sys.stderr,
+        )
     session = store.begin_session(
         suite=suite.name,
         suite_text=suite.text,
@@ -900,6 +937,7 @@ def run_suite(
             stats.failed += 1
             stats.diverged += divergence(result.get("error")) is not None
             stats.failures.append((job.cell.label, result.get("error") or ""))
+        store.heartbeat(session, stats.done, stats.failed)
         if view:
             view.finished(job, result)
 

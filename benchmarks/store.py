@@ -25,7 +25,19 @@ Tables
     are diagnostics of stability across training (final vs best policy), never used for
     training or for choosing a policy.
 ``sessions``
-    One row per ``rpcl bench`` invocation: command, suite text, machine, wall time.
+    One row per ``rpcl bench`` invocation: command, suite text, machine, wall time. Status
+    ``running`` until it ends (``complete``, ``complete-with-failures``, ``interrupted``);
+    ``finished_at`` and the counts are updated after every stored result, so a session
+    killed mid-run keeps the time it worked, and the next session marks it ``killed``.
+
+Faults
+------
+Opening checks the file (SQLite's header, ``PRAGMA quick_check``, the store's tables and
+schema version): a zero-length, damaged or foreign file is refused with a
+:class:`StoreError` that names it and how to recover, and is never written to. Readers
+(``rpcl bench check``, the report) open it read-only and never change it. ``rpcl bench``
+holds :func:`lock_results_dir` on the results directory while it runs, so a second one on
+the same ``--out`` refuses, naming the process that holds it.
 
 Schema versions: 1 had no ``snapshots`` table; opening a version-1 store adds it (empty),
 so older results stay readable and simply have no snapshot scores.
@@ -34,6 +46,7 @@ so older results stay readable and simply have no snapshot scores.
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Iterator
@@ -43,6 +56,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from robots import RobotError
 
 STORE_NAME = "results.sqlite"
 SCHEMA_VERSION = 2
@@ -123,6 +138,25 @@ CREATE TABLE IF NOT EXISTS sessions (
 """
 
 Key = tuple[str, str, str, int, str]
+
+
+def _check_file(path: Path) -> None:
+    """Refuse a file that cannot be a store before SQLite touches it (a zero-length file
+    would otherwise be taken for an empty store, and a foreign one overwritten)."""
+    if not path.is_file():
+        raise StoreError(f"result store {path} is not a file")
+    size = path.stat().st_size
+    if size == 0:
+        raise StoreError(
+            f"result store {path} is empty (0 bytes): truncated, or not a store; {_recover(path)}"
+        )
+    with path.open("rb") as fh:
+        header = fh.read(len(SQLITE_HEADER))
+    if header != SQLITE_HEADER:
+        raise StoreError(
+            f"{path} is not an SQLite database (damaged, or another kind of file); {_recover(path)}"
+        )
+
 
 # ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; <where the last
 # good checkpoint is>" when a loss or a parameter becomes non-finite.
@@ -245,34 +279,131 @@ class CellRecord:
         return self.evaluations.get("final")
 
 
+class StoreError(RobotError):
+    """A result store that cannot be used: damaged, foreign, locked or missing. The message
+    names the file and how to recover."""
+
+
+SQLITE_HEADER = b"SQLite format 3\x00"
+PID_NAME = ".rpcl-bench.pid"  # who holds the lock of a results directory
+_TABLES = ("meta", "cells", "evaluations")  # every version has these
+
+
+def _recover(path: Path) -> str:
+    return (
+        f"it is never overwritten: move it aside (mv {path} {path}.broken) to start a new "
+        "store, or restore it from a backup"
+    )
+
+
+class _Connection:
+    """A ``sqlite3`` connection whose errors are :class:`StoreError` naming the file."""
+
+    def __init__(self, conn: sqlite3.Connection, path: Path) -> None:
+        self.conn = conn
+        self.path = path
+
+    def execute(self, sql: str, args: tuple | list = ()) -> sqlite3.Cursor:
+        try:
+            return self.conn.execute(sql, args)
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(
+                f"result store {self.path} is damaged ({exc}); {_recover(self.path)}"
+            ) from None
+
+    def close(self) -> None:
+        self.conn.close()
+
+
 class ResultStore:
     """A suite's SQLite result store.
+
+    Opening checks the file: a zero-length, foreign or damaged file is refused with a
+    :class:`StoreError` naming it and how to recover, and is never overwritten.
 
     Parameters
     ----------
     path
         The database file, or a directory (then ``<dir>/results.sqlite``).
+    readonly
+        Open for reading only (``rpcl bench check``, the report): the file is never
+        changed, and a missing store is an error rather than created.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, readonly: bool = False) -> None:
         path = Path(path)
         if path.is_dir() or path.suffix == "":
             path = path / STORE_NAME
-        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._conn = sqlite3.connect(path, timeout=60.0, isolation_level=None)
-        self._conn.row_factory = sqlite3.Row
-        self._conn.execute("PRAGMA foreign_keys = ON")
-        self._conn.execute("PRAGMA journal_mode = WAL")
-        self._conn.execute("PRAGMA synchronous = FULL")
-        for stmt in _SCHEMA.split(";"):
-            if stmt.strip():
-                self._conn.execute(stmt)
-        # A version-1 store has just gained the (empty) snapshots table: it is version 2.
-        self._conn.execute(
-            "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
-            (str(SCHEMA_VERSION),),
-        )
+        self.readonly = readonly
+        exists = path.exists()
+        if exists:
+            _check_file(path)
+        elif readonly:
+            raise StoreError(f"no result store at {path} (run `rpcl bench` first)")
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            if readonly:
+                # Without a write-ahead log beside it (no writer is active) the file is read
+                # as immutable: SQLite then creates no -wal / -shm files next to it.
+                wal = path.with_name(path.name + "-wal").exists()
+                uri = f"{path.resolve().as_uri()}?mode=ro" + ("" if wal else "&immutable=1")
+                raw = sqlite3.connect(uri, uri=True, timeout=60.0, isolation_level=None)
+            else:
+                raw = sqlite3.connect(path, timeout=60.0, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot open result store {path}: {exc}") from None
+        raw.row_factory = sqlite3.Row
+        self._conn = _Connection(raw, path)
+        try:
+            if exists:
+                self._check_content()
+            if not readonly:
+                self._conn.execute("PRAGMA foreign_keys = ON")
+                self._conn.execute("PRAGMA journal_mode = WAL")
+                self._conn.execute("PRAGMA synchronous = FULL")
+                for stmt in _SCHEMA.split(";"):
+                    if stmt.strip():
+                        self._conn.execute(stmt)
+                # A version-1 store has just gained the (empty) snapshots table: version 2.
+                self._conn.execute(
+                    "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
+                    (str(SCHEMA_VERSION),),
+                )
+        except BaseException:
+            self._conn.close()
+            raise
+        self._tables = self._table_names()
+
+    def _table_names(self) -> set[str]:
+        rows = self._conn.execute("SELECT name FROM sqlite_master WHERE type='table'")
+        return {r[0] for r in rows.fetchall()}
+
+    def _check_content(self) -> None:
+        """The integrity check of an existing file: SQLite's, then the store's tables."""
+        path = self.path
+        problems = [r[0] for r in self._conn.execute("PRAGMA quick_check").fetchall()]
+        if problems != ["ok"]:
+            raise StoreError(
+                f"result store {path} is damaged (integrity check: "
+                f"{str(problems[0]).splitlines()[0]}); "
+                f"{_recover(path)}"
+            )
+        tables = self._table_names()
+        missing = [t for t in _TABLES if t not in tables]
+        if missing:
+            raise StoreError(
+                f"{path} is an SQLite file but not an rpcl-bench result store (no table "
+                f"{', '.join(missing)}); {_recover(path)}"
+            )
+        row = self._conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        version = row[0] if row else None
+        if version not in ("1", str(SCHEMA_VERSION)):
+            raise StoreError(
+                f"result store {path} has schema_version {version!r}; this rpcl-bench reads "
+                f"1 and {SCHEMA_VERSION} (a newer version wrote it?); {_recover(path)}"
+            )
 
     def close(self) -> None:
         self._conn.close()
@@ -286,6 +417,8 @@ class ResultStore:
     @contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
         """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on any exception)."""
+        if self.readonly:
+            raise StoreError(f"result store {self.path} is open read-only")
         conn = self._conn
         conn.execute("BEGIN IMMEDIATE")
         try:
@@ -405,6 +538,7 @@ class ResultStore:
         machine: dict[str, Any],
         cells_total: int,
     ) -> int:
+        """Start a session (``running`` until :meth:`end_session`); return its id."""
         with self.transaction() as c:
             cur = c.execute(
                 "INSERT INTO sessions (started_at, status, suite, suite_text, command, backend, "
@@ -432,7 +566,34 @@ class ResultStore:
                 (time.time(), status, cells_run, cells_failed, session),
             )
 
+    def heartbeat(self, session: int, cells_run: int, cells_failed: int) -> None:
+        """Record that ``session`` is alive and its counts so far (after every result)."""
+        with self.transaction() as c:
+            c.execute(
+                "UPDATE sessions SET finished_at=?, cells_run=?, cells_failed=? WHERE id=?",
+                (time.time(), cells_run, cells_failed, session),
+            )
+
+    def mark_killed(self) -> list[dict[str, Any]]:
+        """Mark the sessions still ``running`` as ``killed``; return them.
+
+        Call it holding the results directory's lock (:func:`lock_results_dir`): no other
+        session on this store is then alive, so one still ``running`` was killed mid-run.
+        Its ``finished_at`` stays the time of its last stored result (:meth:`heartbeat`),
+        so the time it worked still counts.
+        """
+        with self.transaction() as c:
+            rows = c.execute("SELECT id FROM sessions WHERE status='running'").fetchall()
+            c.execute(
+                "UPDATE sessions SET status='killed', finished_at=COALESCE(finished_at, "
+                "started_at) WHERE status='running'"
+            )
+        ids = {r[0] for r in rows}
+        return [s for s in self.sessions() if s["id"] in ids]
+
     def sessions(self) -> list[dict[str, Any]]:
+        if "sessions" not in self._tables:  # an old store opened read-only
+            return []
         rows = self._conn.execute("SELECT * FROM sessions ORDER BY id").fetchall()
         out = []
         for r in rows:
@@ -487,7 +648,11 @@ class ResultStore:
                         success=np.asarray(json.loads(e["success"]), dtype=bool),
                         summary=json.loads(e["summary_json"]),
                     )
-            snaps = self._conn.execute("SELECT * FROM snapshots ORDER BY episode").fetchall()
+            snaps = (
+                self._conn.execute("SELECT * FROM snapshots ORDER BY episode").fetchall()
+                if "snapshots" in self._tables  # a version-1 store opened read-only
+                else []
+            )
             for e in snaps:
                 k = (e["robot"], e["method"], e["variant"], e["seed"], e["hash"])
                 if k in by_key:
@@ -534,3 +699,58 @@ class ResultStore:
             finished_at=float(r["finished_at"]),
             session=r["session"],
         )
+
+
+@contextmanager
+def lock_results_dir(out: str | Path) -> Iterator[Path]:
+    """Hold an advisory lock on a results directory for as long as the block runs.
+
+    ``rpcl bench`` takes it before opening the store, so a second ``rpcl bench`` on the
+    same ``--out`` refuses at once, naming the process that holds it. The lock is an
+    ``flock`` on the directory itself, so it goes with the process (a killed session never
+    leaves it held); the holder's PID is written to ``<out>/.rpcl-bench.pid`` while it
+    holds the lock, and the file is removed when it lets go.
+
+    Parameters
+    ----------
+    out
+        The results directory (created if missing).
+
+    Returns
+    -------
+    Iterator[Path]
+        The PID file, while the lock is held.
+
+    Raises
+    ------
+    StoreError
+        Another process holds the lock.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pid_file = out / PID_NAME
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield pid_file
+        return
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                holder = pid_file.read_text().strip() or "unknown"
+            except OSError:
+                holder = "unknown"
+            raise StoreError(
+                f"results directory {out} is in use by another rpcl bench (PID {holder}); "
+                "wait for it to finish or stop it, or use another --out"
+            ) from None
+        pid_file.write_text(f"{os.getpid()}\n")
+        try:
+            yield pid_file
+        finally:
+            pid_file.unlink(missing_ok=True)
+    finally:
+        os.close(fd)

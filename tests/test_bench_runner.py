@@ -104,8 +104,10 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     for r in records:  # the cell finished before the kill was not re-run
         if r.key in before:
             assert r.finished_at == before[r.key]
-    assert [s["cells_run"] for s in sessions] == [0, 1]
-    assert sessions[0]["status"] == "running"  # killed: never closed
+    assert [s["cells_run"] for s in sessions] == [1, 1]  # the first stored one before the kill
+    assert sessions[0]["status"] == "killed"  # recognised as killed by the restart
+    assert sessions[0]["finished_at"] > sessions[0]["started_at"]  # its time counts
+    assert "was killed mid-run after 1 stored cell" in second.stderr
     train = next(r for r in records if r.kind == "train")
     assert train.train["episodes"] == episodes
     with (out / train.run_dir / "curve.csv").open() as fh:

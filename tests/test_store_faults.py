@@ -1,0 +1,194 @@
+"""The result store under faults: damaged, foreign and empty files are refused and kept;
+read-only commands change nothing; one ``rpcl bench`` per results directory; a killed
+session is recognised on restart."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_bench_check import fake_store, write_reference
+
+from benchmarks.report import main as report_main
+from benchmarks.store import STORE_NAME, ResultStore, StoreError, lock_results_dir
+
+ROOT = Path(__file__).resolve().parent.parent
+
+TINY_SUITE = """
+name = "tiny"
+seeds = [0]
+eval_states = 3
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr"
+methods = []
+"""
+
+
+def _snapshot(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` with the SHA-256 of its bytes (and its mtime)."""
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        + f"@{p.stat().st_mtime_ns}"
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def _good_store(out: Path) -> Path:
+    fake_store(out, [np.full(10, 1000.0), np.full(10, 1000.0)])
+    return out / STORE_NAME
+
+
+def _garbage_header(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[:16] = b"this is not sql!"
+    path.write_bytes(bytes(data))
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2 + 100])
+
+
+def _damage_pages(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    for i in range(4096, len(data), 4096):  # every page after the first: scribbled over
+        data[i + 8 : i + 200] = os.urandom(192)
+    path.write_bytes(bytes(data))
+
+
+def _zero(path: Path) -> None:
+    path.write_bytes(b"")
+
+
+def _foreign(path: Path) -> None:
+    path.unlink()
+    with sqlite3.connect(path) as conn:
+        conn.execute("CREATE TABLE photos (name TEXT)")
+        conn.execute("INSERT INTO photos VALUES ('cat.jpg')")
+
+
+DAMAGE = {
+    "garbage header": (_garbage_header, "not an SQLite database"),
+    "truncated": (_truncate, "damaged"),
+    "damaged pages": (_damage_pages, "damaged"),
+    "zero length": (_zero, "is empty (0 bytes)"),
+    "foreign": (_foreign, "not an rpcl-bench result store"),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGE))
+def test_a_bad_store_is_refused_by_every_command_and_never_changed(tmp_path, run_cli, capsys, case):
+    damage, message = DAMAGE[case]
+    out = tmp_path / "results"
+    store = _good_store(out)
+    damage(store)
+    before = _snapshot(out)
+    suite = tmp_path / "tiny.toml"
+    suite.write_text(TINY_SUITE)
+    ref = write_reference(tmp_path)
+
+    for argv in (
+        ["bench", "--preset", suite, "--out", out, "--workers", "1"],
+        ["bench", "check", "--against", ref, "--out", out],
+    ):
+        rc, stdout, err = run_cli(*argv)
+        assert rc == 2, (argv, stdout, err)
+        assert message in err and str(store) in err and "mv " in err, err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    capsys.readouterr()
+    assert report_main([str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert _snapshot(out) == before  # nothing overwritten, nothing added
+
+
+def test_read_only_commands_never_change_the_store(tmp_path, run_cli):
+    out = tmp_path / "results"
+    _good_store(out)
+    with ResultStore(out) as s:  # as a finished bench leaves it (schema, WAL, sessions)
+        s.end_session(s.begin_session(**_session()), "complete", 0, 0)
+    store_before = _snapshot(out)
+    rc, stdout, err = run_cli(
+        "bench", "check", "--against", write_reference(tmp_path), "--out", out
+    )
+    assert rc == 0, stdout + err
+    assert _snapshot(out) == store_before  # not a byte, not a file more
+    assert report_main([str(out), "--no-figures"]) == 0
+    after = _snapshot(out)
+    assert after[STORE_NAME] == store_before[STORE_NAME]
+    assert not any(name.startswith(STORE_NAME + "-") for name in after)  # no -wal / -shm
+    with pytest.raises(StoreError, match="no result store"):
+        ResultStore(tmp_path / "nothing", readonly=True)
+    assert not (tmp_path / "nothing").exists()
+    with ResultStore(out, readonly=True) as s, pytest.raises(StoreError, match="read-only"):
+        s.set_meta("x", 1)
+
+
+def _session() -> dict:
+    return {
+        "suite": "t",
+        "suite_text": "",
+        "command": "rpcl bench",
+        "backend": "local",
+        "workers": 1,
+        "source_hash": "s",
+        "machine": {},
+        "cells_total": 1,
+    }
+
+
+def test_a_second_bench_on_the_same_out_refuses_naming_the_holder(tmp_path, run_cli):
+    out = tmp_path / "results"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from benchmarks.store import lock_results_dir\n"
+            "with lock_results_dir(sys.argv[1]):\n"
+            "    print('locked', flush=True); time.sleep(60)",
+            str(out),
+        ],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        suite = tmp_path / "tiny.toml"
+        suite.write_text(TINY_SUITE)
+        rc, _, err = run_cli("bench", "--preset", suite, "--out", out, "--workers", "1")
+        assert rc == 2 and f"in use by another rpcl bench (PID {holder.pid})" in err
+        assert sorted(p.name for p in out.iterdir()) == [".rpcl-bench.pid"]  # the holder's
+    finally:
+        holder.kill()
+        holder.wait()
+    with lock_results_dir(out):  # the lock went with the killed process
+        pass
+
+
+def test_a_killed_session_is_recognised_on_restart(tmp_path, run_cli):
+    out = tmp_path / "results"
+    with ResultStore(out) as s:  # a session that stored one result, then was killed
+        sid = s.begin_session(**_session())
+        started = s.sessions()[0]["started_at"]
+        time.sleep(0.05)
+        s.heartbeat(sid, 1, 0)
+    suite = tmp_path / "tiny.toml"
+    suite.write_text(TINY_SUITE)
+    rc, _, err = run_cli("bench", "--preset", suite, "--out", out, "--workers", "1")
+    assert rc == 0, err
+    assert f"session {sid} (started" in err and "was killed mid-run after 1 stored cell" in err
+    with ResultStore(out, readonly=True) as s:
+        first, second = s.sessions()
+    assert first["status"] == "killed" and first["finished_at"] > started
+    assert second["status"] == "complete"
+    assert not (out / ".rpcl-bench.pid").exists()
