@@ -6,7 +6,12 @@ below trains a few short episodes of RPCL on one robot and hashes everything the
 and saw: the policy, critic and reward parameters, the margins D, the environment steps
 and the inventory's trajectories. The expected hashes were recorded on the code *before*
 those changes (main at 82931d6), so a fast path that changes any number, even in the last
-bit, fails here.
+bit, fails here. One deliberate exception: the two crazyflie cases were recorded again
+after the drone's inner loop was written out with sums in a fixed order instead of matmul
+and einsum (whose order of additions depends on the BLAS kernel the CPU picks), the one
+change of numbers of this work; ``tests/test_crazyflie_fast.py`` checks that it is the same
+control law to rounding (1e-12), and the compiled one-copy kernel then had to match the
+re-recorded fingerprints exactly.
 
 Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the
 test short; the code paths are those of full-length training.
@@ -64,8 +69,8 @@ def fingerprint(task_id: str, demonstrator: str, episodes: int, limit: int, over
 EXPECTED: dict[str, str] = {
     "cartpole": "cd64101fdaf37ae4",
     "cartpole-continuous": "235ce6763e6e2a3b",
-    "crazyflie": "977aabffcdc3ef4a",
-    "crazyflie-continuous": "cb7f2dd7874bd353",
+    "crazyflie": "9fbeeeef5d5c21c8",
+    "crazyflie-continuous": "03cc13b96aee5e15",
     "mountaincar": "05c7f3a5714d1d96",
     "mountaincar-continuous": "c4fb19e738a49e52",
     "walker": "617a6dc056701f32",

@@ -1,0 +1,75 @@
+"""The drone's inner loop written out (issue 14): the same control law as before, and a
+one-copy path that computes exactly what the batch computes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots import load_task
+
+
+def _reference_rotor_thrusts(task, v_ref, quat, vel, omega):
+    """The inner loop as first written (matmul, einsum, np.cross, np.linalg.norm)."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    R = np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
+    acc = task.velocity_gain * (v_ref - vel)
+    a_max = task.gravity * np.tan(task.max_tilt_command)
+    horiz = np.linalg.norm(acc[:, :2], axis=1, keepdims=True)
+    acc[:, :2] *= np.minimum(1.0, a_max / np.maximum(horiz, 1e-12))
+    force = task.mass * (acc + np.array([0.0, 0.0, task.gravity]))
+    force[:, 2] = np.maximum(force[:, 2], 0.1 * task.mass * task.gravity)
+    z_des = force / np.linalg.norm(force, axis=1, keepdims=True)
+    thrust = np.einsum("bi,bi->b", force, R[:, :, 2])
+    y_des = np.cross(z_des, np.array([1.0, 0.0, 0.0]))
+    y_des /= np.linalg.norm(y_des, axis=1, keepdims=True)
+    x_des = np.cross(y_des, z_des)
+    R_des = np.stack([x_des, y_des, z_des], axis=2)
+    E = np.einsum("bji,bjk->bik", R_des, R)
+    E = 0.5 * (E - np.swapaxes(E, 1, 2))
+    e_R = np.stack([E[:, 2, 1], E[:, 0, 2], E[:, 1, 0]], axis=1)
+    wn, zeta = task.attitude_frequency, task.attitude_damping
+    ang_acc = -(wn**2) * e_R - 2 * zeta * wn * omega
+    J = task.inertia
+    torque = ang_acc @ J.T + np.cross(omega, omega @ J.T)
+    wrench = np.concatenate([thrust[:, None], torque], axis=1)
+    return np.clip(wrench @ task.unmix.T, task.thrust_low, task.thrust_high)
+
+
+def _random_inputs(n, seed=0):
+    rng = np.random.default_rng(seed)
+    v_ref = rng.uniform(-0.5, 0.5, (n, 3))
+    quat = rng.normal(size=(n, 4)) * [1.0, 0.2, 0.2, 0.2] + [3.0, 0, 0, 0]  # mostly upright
+    vel = rng.uniform(-1.0, 1.0, (n, 3))
+    omega = rng.uniform(-3.0, 3.0, (n, 3))
+    return v_ref, quat, vel, omega
+
+
+def test_written_out_inner_loop_is_the_same_control_law():
+    """Only the order of additions changed: agreement to rounding on random states."""
+    task = load_task("crazyflie")
+    args = _random_inputs(5000)
+    new = task.rotor_thrusts(*args)
+    old = _reference_rotor_thrusts(task, *[a.copy() for a in args])
+    assert np.allclose(new, old, rtol=1e-12, atol=1e-15)
+    saturated = (old <= task.thrust_low) | (old >= task.thrust_high)
+    assert saturated.any() and not saturated.all()  # both branches of the clamp are tested
+
+
+@pytest.mark.parametrize("batch", [1, 7])
+def test_rotor_thrusts_rowwise_independent_of_the_batch(batch):
+    """Row i of a batch is the one-row result, bit for bit (no cross-row reductions)."""
+    task = load_task("crazyflie")
+    args = _random_inputs(batch, seed=1)
+    together = task.rotor_thrusts(*args)
+    for i in range(batch):
+        alone = task.rotor_thrusts(*[a[i : i + 1] for a in args])
+        assert np.array_equal(alone, together[i : i + 1])
