@@ -73,3 +73,52 @@ def test_rotor_thrusts_rowwise_independent_of_the_batch(batch):
     for i in range(batch):
         alone = task.rotor_thrusts(*[a[i : i + 1] for a in args])
         assert np.array_equal(alone, together[i : i + 1])
+
+
+class _ClimbThenDrop:
+    """Rotor-level policy: climb for 30 steps, then cut to 30 % and fall to the floor."""
+
+    def reset(self, observation, state):
+        self.t = 0
+
+    def act(self, observation, state):
+        self.t += 1
+        return np.full((len(observation), 4), 0.62 if self.t <= 30 else 0.3)
+
+
+@pytest.mark.parametrize("task_id", ["crazyflie", "crazyflie-continuous", "crazyflie-thrust"])
+def test_compiled_one_copy_period_equals_the_numpy_loop(task_id, monkeypatch):
+    """Whole episodes (take-off, flight, touchdown) through the compiled one-copy period and
+    through the NumPy loop: the same states, scores and outcomes, bit for bit."""
+    from controllers import load_demonstrator
+    from rpcl.evaluation import rollout
+
+    task = load_task(task_id)
+    policy = _ClimbThenDrop() if task_id == "crazyflie-thrust" else load_demonstrator("pi", task)
+    s0 = task.sample_initial_states(task.training_rng(4), 2)
+    runs = {}
+    for compiled in (False, True):
+        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        runs[compiled] = [rollout(task, policy, s[None], record=True) for s in s0]
+    for slow, fast in zip(runs[False], runs[True], strict=True):
+        assert np.array_equal(slow.trajectories[0], fast.trajectories[0])
+        assert np.array_equal(slow.scores, fast.scores)
+        assert (slow.success, slow.failed) == (fast.success, fast.failed)
+    ended = [r.lengths[0] < task.time_limit for r in runs[True]]
+    assert all(ended), "the episodes must end on the floor (the contact branch)"
+
+
+def test_compiled_one_copy_step_results_equal_the_numpy_loop(monkeypatch):
+    """Step by step, the reward (and flags) of the compiled path are the loop's."""
+    task = load_task("crazyflie")
+    s0 = task.sample_initial_states(task.training_rng(5), 1)
+    actions = np.random.default_rng(0).choice([0, 1, 3, 5, 5, 5, 6], size=150)
+    results = {}
+    for compiled in (False, True):
+        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        sim = task.make_simulator(1)
+        sim.set_state(s0)
+        results[compiled] = [task.step(sim, np.array([a])) for a in actions]
+    for slow, fast in zip(results[False], results[True], strict=True):
+        for field in ("reward", "score", "failed", "reached"):
+            assert np.array_equal(getattr(slow, field), getattr(fast, field)), field

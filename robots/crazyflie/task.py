@@ -26,6 +26,7 @@ four rotor thrusts. Mass and inertia come from the Pinocchio model of the same M
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
@@ -226,6 +227,12 @@ class CrazyflieSimulator(MujocoSimulator):
         self.thrust_low = rotors.actuator_ctrlrange[:, 0].copy()
         self.thrust_high = rotors.actuator_ctrlrange[:, 1].copy()
         self.com = rotors.body_ipos[rotors.body_jntadr >= 0][0].copy()
+        # Flat views of MjData for the compiled one-copy period (robots/crazyflie/fast.py).
+        self.flat_qpos, self.flat_qvel, self.flat_ctrl = (
+            self.data.qpos,
+            self.data.qvel,
+            self.data.ctrl,
+        )
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         super().set_state(state, rows)
@@ -466,21 +473,30 @@ class Crazyflie(MujocoTask):
 
     def step(self, sim: CrazyflieSimulator, action: np.ndarray) -> StepResult:
         B = sim.batch_size
-        touched = np.zeros(B, dtype=bool)
         tracking = self.variant != "thrust"
         if tracking:
             v_ref = self.velocity_setpoint(action)
         else:
             thrust = self.thrust_from_action(action)
-        for _ in range(self.frame_skip):
-            if tracking:  # the inner loop runs at the physics rate
-                q, v = sim.qpos, sim.qvel
-                thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
-            sim.apply_thrust(thrust)  # a body force in a batch: re-applied at each attitude
-            mujoco.mj_step(sim.model, sim.data)
-            z = sim.qpos[:, 2] - sim.offset[:, 2]
-            sim.airborne |= z > self.takeoff_height
-            touched |= sim.airborne & sim.on_floor()
+        if B == 1 and sim.native and self.compiled_one_copy:
+            if not tracking:
+                sim.apply_thrust(thrust)  # one copy: the motors' ctrl, held for the period
+            touched = self._one_copy_period(sim, v_ref[0] if tracking else None)
+            outcome = self._one_copy_outcome(sim, touched)
+            if outcome is not None:
+                return outcome
+            touched = np.array([touched])
+        else:
+            touched = np.zeros(B, dtype=bool)
+            for _ in range(self.frame_skip):
+                if tracking:  # the inner loop runs at the physics rate
+                    q, v = sim.qpos, sim.qvel
+                    thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
+                sim.apply_thrust(thrust)  # a body force in a batch: re-applied each substep
+                mujoco.mj_step(sim.model, sim.data)
+                z = sim.qpos[:, 2] - sim.offset[:, 2]
+                sim.airborne |= z > self.takeoff_height
+                touched |= sim.airborne & sim.on_floor()
         state = sim.get_state()
         pos = state[:, :3]
         R = quat_to_rot(state[:, 3:7])
@@ -496,6 +512,90 @@ class Crazyflie(MujocoTask):
         dist = np.linalg.norm(np.nan_to_num(pos) - np.asarray(self.goal), axis=1)
         reward = -0.01 * dist + 10.0 * reached - 10.0 * failed
         return StepResult(reward=reward, score=np.zeros(B), failed=failed, reached=reached)
+
+    # The one-copy control period runs compiled (robots/crazyflie/fast.py): the same numbers
+    # as the loop in step(), without ~150 NumPy calls per substep. False forces the loop.
+    compiled_one_copy: ClassVar[bool] = True
+
+    @cached_property
+    def contact_height(self) -> float:
+        """Body height above which the one drone cannot touch the floor (see fast.py)."""
+        from robots.crazyflie import fast
+
+        floor = int(
+            np.flatnonzero((self.model.geom_bodyid == 0) & (self.model.geom_contype > 0))[0]
+        )
+        body = int(self.model.geom_bodyid[np.flatnonzero(self.model.geom_bodyid > 0)[0]])
+        return fast.contact_height(self.model, body, floor)
+
+    def _one_copy_period(self, sim: CrazyflieSimulator, v_ref: np.ndarray | None) -> np.ndarray:
+        """One control period of the one copy, compiled; returns ``touched`` as ``(1,)``.
+
+        The kernel runs the substeps and stops early only after a substep at which the
+        airborne drone is low enough to touch the floor; that substep's contacts are read
+        here (:meth:`CrazyflieSimulator.on_floor`), exactly as the loop in :meth:`step`.
+        """
+        period = self._period_kernel
+        data = sim.data
+        tracking = v_ref is not None
+        v = np.ascontiguousarray(v_ref, dtype=np.float64) if tracking else self._no_setpoint
+        airborne, touched, k = bool(sim.airborne[0]), False, 0
+        while True:
+            k, airborne = period(
+                sim.model._address, data._address, sim.flat_qpos, sim.flat_qvel, sim.flat_ctrl,
+                v, tracking, self.inner_gains, self.inertia, self.unmix,
+                self.thrust_low, self.thrust_high, k, self.frame_skip,
+                self.takeoff_height, self.contact_height, airborne,
+            )  # fmt: skip
+            if k >= self.frame_skip:
+                break
+            sim.airborne[0] = airborne
+            touched = touched or bool(sim.on_floor()[0])
+            k += 1
+        sim.airborne[0] = airborne
+        return touched
+
+    def _one_copy_outcome(self, sim: CrazyflieSimulator, touched: bool) -> StepResult | None:
+        """The end-of-period tests of :meth:`step` on the one copy, in floats.
+
+        The same expressions as the batch's (the written-out ``R[2, 2]``, ``np.hypot``, the
+        distance's sum in the order NumPy's reduction takes), checked equal by
+        ``tests/test_crazyflie_fast.py``; ``None`` for a non-finite state, which the batch
+        code handles (``nan_to_num``).
+        """
+        qpos, qvel = sim.flat_qpos.tolist(), sim.flat_qvel.tolist()
+        if not all(map(math.isfinite, qpos + qvel)):
+            return None
+        x, y, z, qw, qx, qy, qz = qpos
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        rx, ry = qx / n, qy / n
+        tipped = 1 - 2 * (rx * rx + ry * ry) < self._cos_max_tilt
+        out = max(abs(x), abs(y)) > self.box_half_width or z > self.box_ceiling
+        inside = float(np.hypot(x, y)) <= self.landing_radius
+        reached = touched and inside and not tipped
+        failed = not reached and (touched or tipped or out)
+        gx, gy, gz = self.goal
+        dx, dy, dz = x - gx, y - gy, z - gz
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        reward = -0.01 * dist + 10.0 * float(reached) - 10.0 * float(failed)
+        return StepResult(
+            reward=np.array([reward]),
+            score=np.zeros(1),
+            failed=np.array([failed]),
+            reached=np.array([reached]),
+        )
+
+    @cached_property
+    def _period_kernel(self) -> Any:
+        from robots.crazyflie import fast  # numba compiles it on first use (~1-4 s)
+
+        return fast.kernel()
+
+    @cached_property
+    def _cos_max_tilt(self) -> float:
+        return float(np.cos(self.max_tilt))
+
+    _no_setpoint = np.zeros(3)
 
     # -- score and reporting ------------------------------------------------------------------
     def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
