@@ -301,12 +301,30 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
         evaluations.append(_evaluation(which, result))
     summary = {k: v for k, v in summary.items() if k != "config"}
     summary.update(curve_summary(run_dir / "curve.csv"))
+    summary["validation"] = validation_score(task, load_policy(checkpoints["final"], task))
     t0 = time.perf_counter()
     snapshots = evaluate_snapshots(task, run_dir, cell, evaluations[0])
     summary["snapshots_evaluated"] = len(snapshots)
     summary["snapshot_eval_s"] = round(time.perf_counter() - t0, 2)
     summary["_snapshots"] = snapshots  # taken out by run_cell
     return evaluations, summary
+
+
+VALIDATION_STATES = 200
+
+
+def validation_score(task: Any, policy: Any, n: int = VALIDATION_STATES) -> dict[str, Any]:
+    """The final policy on ``n`` validation states (``Task.validation_states``: the training
+    distribution on a stream of their own). Configurations are chosen by this, never by
+    the evaluation set (``python -m benchmarks.select``)."""
+    from rpcl.evaluation import rollout
+
+    result = rollout(task, policy, task.validation_states(n), policy_name="validation")
+    return {
+        "n": n,
+        "score_mean": float(result.scores.mean()),
+        "success_rate": float(result.success.mean()),
+    }
 
 
 SNAPSHOT_DIR = "snapshots"

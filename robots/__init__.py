@@ -11,6 +11,7 @@ import warnings
 from importlib.metadata import entry_points
 
 from robots.base import (
+    ABSORBING_SUFFIX,
     EVALUATION_SIZE,
     ActionSpec,
     RobotError,
@@ -23,6 +24,7 @@ from robots.base import (
 ENTRY_POINT_GROUP = "rpcl.robots"
 
 __all__ = [
+    "ABSORBING_SUFFIX",
     "ENTRY_POINT_GROUP",
     "EVALUATION_SIZE",
     "ActionSpec",
@@ -30,6 +32,7 @@ __all__ = [
     "Simulator",
     "StepResult",
     "Task",
+    "is_absorbing",
     "load_task",
     "robot_classes",
     "split_task_id",
@@ -59,8 +62,13 @@ def robot_classes() -> dict[str, type[Task]]:
 
 
 def split_task_id(task_id: str) -> tuple[str, str | None]:
-    """``"cartpole-continuous"`` -> ``("cartpole", "continuous")``; unknown names raise."""
+    """``"cartpole-continuous"`` -> ``("cartpole", "continuous")``; unknown names raise.
+
+    The termination-free suffix (``-absorbing``) is not part of the answer: see
+    :func:`is_absorbing`.
+    """
     classes = robot_classes()
+    task_id = task_id.removesuffix(ABSORBING_SUFFIX)
     if task_id in classes:
         return task_id, None
     name, _, variant = task_id.rpartition("-")
@@ -69,17 +77,30 @@ def split_task_id(task_id: str) -> tuple[str, str | None]:
     raise RobotError(f"unknown robot {task_id!r}; registered tasks: {', '.join(task_ids())}")
 
 
+def is_absorbing(task_id: str) -> bool:
+    """Whether ``task_id`` names a termination-free version (``robot[-variant]-absorbing``)."""
+    return task_id.endswith(ABSORBING_SUFFIX)
+
+
 def task_ids() -> list[str]:
-    """All ``robot`` and ``robot-variant`` names users can type."""
+    """All ``robot``, ``robot-variant`` (and ``...-absorbing``) names users can type."""
     ids = []
     for name, cls in robot_classes().items():
         variants = list(cls.actions)
-        ids.append(name)
-        ids.extend(f"{name}-{v}" for v in variants[1:])
+        base = [name, *(f"{name}-{v}" for v in variants[1:])]
+        ids.extend(base)
+        if cls.supports_absorbing:
+            ids.extend(b + ABSORBING_SUFFIX for b in base)
     return ids
 
 
 def load_task(task_id: str, **kwargs) -> Task:
-    """Build the task named ``robot`` or ``robot-variant``."""
+    """Build the task named ``robot``, ``robot-variant`` or ``robot[-variant]-absorbing``."""
     name, variant = split_task_id(task_id)
-    return robot_classes()[name](variant, **kwargs)
+    task = robot_classes()[name](variant, **kwargs)
+    if is_absorbing(task_id):
+        try:
+            task.make_absorbing()
+        except RobotError as exc:
+            raise RobotError(f"{task_id!r}: {exc}") from exc
+    return task

@@ -26,6 +26,9 @@ EVALUATION_SEED = 20_240_601
 EVALUATION_SIZE = 1000
 _EVALUATION_STREAM = 0
 _TRAINING_STREAM = 1
+_PROBE_STREAM = 2  # the reward diagnostics' probe states: never trained on, never scored
+_VALIDATION_STREAM = 3  # where configurations are chosen (never the evaluation set)
+ABSORBING_SUFFIX = "-absorbing"
 
 
 class RobotError(ValueError):
@@ -127,6 +130,15 @@ class Task(ABC):
     # learners may use them to put network inputs on a common scale (None: 0 and 1).
     observation_center: ClassVar[tuple[float, ...] | None] = None
     observation_scale: ClassVar[tuple[float, ...] | None] = None
+    # The termination-free version (task id ``<task>-absorbing``): a fixed horizon of
+    # ``time_limit`` steps in which a terminal event (failure, goal) makes the state
+    # absorbing until the horizon. It keeps whatever reward that state earns, so under a
+    # constant reward ending early neither earns nor costs anything and termination cannot
+    # do a learned reward's work. Tasks opt in; ``absorbing_reward`` is the environment
+    # reward of an absorbed step (what AC with the environment reward sees there).
+    supports_absorbing: ClassVar[bool] = False
+    absorbing_reward: ClassVar[float] = 0.0
+    absorbing: bool = False  # set per instance by :meth:`make_absorbing`
 
     def __init__(self, variant: str | None = None) -> None:
         variant = variant or next(iter(self.actions))
@@ -138,18 +150,37 @@ class Task(ABC):
         self.variant = variant
         self.action_spec = self.actions[variant]
 
+    def make_absorbing(self) -> Task:
+        """Switch this task to its termination-free version (see ``supports_absorbing``)."""
+        if not self.supports_absorbing:
+            raise RobotError(
+                f"robot {self.name!r} has no termination-free ('{ABSORBING_SUFFIX[1:]}') "
+                "version; tasks with one: see `rpcl robots`"
+            )
+        self.absorbing = True
+        return self
+
     # -- identity -----------------------------------------------------------------------
     @property
     def task_id(self) -> str:
-        """``name`` for the default variant, ``name-variant`` otherwise."""
+        """``name`` for the default variant, ``name-variant`` otherwise; ``-absorbing`` is
+        appended for the termination-free version."""
         default = next(iter(self.actions))
-        return self.name if self.variant == default else f"{self.name}-{self.variant}"
+        base = self.name if self.variant == default else f"{self.name}-{self.variant}"
+        return base + (ABSORBING_SUFFIX if self.absorbing else "")
 
     @property
     def gym_id(self) -> str:
         default = next(iter(self.actions))
         suffix = "" if self.variant == default else f"-{self.variant}"
+        suffix += ABSORBING_SUFFIX if self.absorbing else ""
         return f"rpcl/{self.env_name}{suffix}-v0"
+
+    def absorbed_steps(self, length: int, ended: bool) -> int:
+        """Steps an episode of ``length`` control steps spends absorbed in its terminal
+        state before the horizon: ``time_limit - length`` on the termination-free version
+        when it ended by a terminal event (``ended``), else 0."""
+        return max(self.time_limit - length, 0) if self.absorbing and ended else 0
 
     @property
     def state_dim(self) -> int:
@@ -186,6 +217,18 @@ class Task(ABC):
     def evaluation_hash(self, n: int = EVALUATION_SIZE) -> str:
         """A stable hash of the first ``n`` evaluation states (robot, shape and values)."""
         return states_hash(self.name, self.evaluation_states(n))
+
+    def validation_states(self, n: int = 200) -> np.ndarray:
+        """States drawn from the training distribution on their own seed stream: what a
+        configuration is chosen by (never the evaluation set, never a training stream)."""
+        seq = np.random.SeedSequence(EVALUATION_SEED, spawn_key=(_VALIDATION_STREAM,))
+        return self.sample_initial_states(np.random.default_rng(seq), n)
+
+    def probe_rng(self, purpose: int = 0) -> np.random.Generator:
+        """A generator of the reward diagnostics' probe sets (one per ``purpose``): disjoint
+        from the evaluation set and from every training stream."""
+        seq = np.random.SeedSequence(EVALUATION_SEED, spawn_key=(_PROBE_STREAM, purpose))
+        return np.random.default_rng(seq)
 
     def training_rng(self, seed: int) -> np.random.Generator:
         """The generator training draws initial states from: disjoint from the evaluation set."""
@@ -266,7 +309,19 @@ class Task(ABC):
             "time_limit": self.time_limit,
             "score": self.score_name,
             "higher_is_better": self.higher_is_better,
+            "termination": (
+                f"fixed horizon: absorbing until step {self.time_limit}"
+                if self.absorbing
+                else "ends at a terminal event"
+            ),
         }
+
+    def probe_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(low, high)`` of the observation box the reward diagnostics probe: the stated
+        centre ± scale of each feature (:meth:`observation_normalizer`). Tasks whose
+        interesting region lies elsewhere override it."""
+        center, scale = self.observation_normalizer()
+        return center - scale, center + scale
 
 
 def states_hash(robot: str, states: np.ndarray) -> str:

@@ -22,6 +22,7 @@ from torch import nn
 from robots import Task
 from rpcl.config import RPCLConfig
 from rpcl.networks import Critic, NumpyActor, Policy
+from rpcl.utility import geometric_sum
 
 
 class NonFiniteError(RuntimeError):
@@ -226,7 +227,8 @@ class ActorCritic:
         self.policy_opt = make_optimizer(config.policy_optimizer, self.policy, config.policy_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         self.episode = 0
-        self.env_steps = 0
+        self.env_steps = 0  # the learner's own control steps (θ and θ⁺ roll-outs)
+        self.demonstrator_env_steps = 0  # the demonstrations' control steps, apart
         self.demonstrations_used = 0
         self.stopped_early = False
         self.sim = task.make_simulator(1)
@@ -294,6 +296,19 @@ class ActorCritic:
             return nn.functional.one_hot(torch.as_tensor(actions, dtype=torch.long), spec.n).float()
         return torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(len(actions), -1))
 
+    # -- the termination-free task versions --------------------------------------------------
+    def absorbed_steps(self, traj: Trajectory) -> int:
+        """Steps ``traj`` spends held in its terminal state before the horizon (0 unless the
+        task is a termination-free version and the episode ended by a terminal event)."""
+        return self.task.absorbed_steps(traj.length, traj.failed or traj.reached)
+
+    def absorbing_reward(self, traj: Trajectory) -> float:
+        """Reward of one absorbed step: the task's for the environment reward, otherwise
+        the reward of the episode's last transition, held ("keeping its reward")."""
+        if self.config.reward_source == "env":
+            return float(self.task.absorbing_reward)
+        return float(self.step_rewards(traj)[-1])
+
     # -- what a method defines -------------------------------------------------------------
     def step_rewards(self, traj: Trajectory) -> torch.Tensor:
         """Per-transition rewards the policy learns from, ``r_t`` for ``t = 0..T-1``."""
@@ -312,6 +327,7 @@ class ActorCritic:
         return {
             "episodes": self.episode,
             "env_steps": self.env_steps,
+            "demonstrator_env_steps": self.demonstrator_env_steps,
             "demonstrations": self.demonstrations_used,
             "stopped_early": self.stopped_early,
         }
@@ -328,7 +344,15 @@ class ActorCritic:
         obs = torch.as_tensor(traj.obs[:-1])
         T = traj.length
         tail = 0.0
-        if traj.truncated and c.bootstrap_truncation:
+        absorbed = self.absorbed_steps(traj)
+        if absorbed:  # termination-free task: s_T is held to the time limit, earning its reward
+            # ... where it is truncated like every episode: bootstrapped with the absorbed
+            # state's exact value r/(1−γ), so the tail is r/(1−γ) in all; without the
+            # bootstrap the horizon is fixed and the tail is the k steps' rewards alone.
+            r = self.absorbing_reward(traj)
+            bootstrap = c.bootstrap_truncation and c.gamma < 1
+            tail = r / (1.0 - c.gamma) if bootstrap else r * geometric_sum(c.gamma, absorbed)
+        elif traj.truncated and c.bootstrap_truncation:
             with torch.no_grad():
                 tail = float(self.critic(torch.as_tensor(traj.obs[-1:]))[0])
         elif (traj.failed or traj.reached) and c.terminal == "absorbing" and T > 0:
@@ -342,8 +366,9 @@ class ActorCritic:
             advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
         dist = self.policy.distribution(obs)
         log_prob = dist.log_prob(self._action_tensor(traj.actions))
-        reduce = torch.mean if c.policy_loss == "mean" else torch.sum
-        actor_loss = -reduce(log_prob * advantage) - c.entropy_coef * dist.entropy().mean()
+        actor_loss = actor_objective(
+            log_prob, advantage, dist.entropy(), c.entropy_coef, c.policy_loss
+        )
         critic_loss = nn.functional.mse_loss(values, returns_t)
         check_finite("policy loss", actor_loss, critic_loss)
 
@@ -411,6 +436,7 @@ class ActorCritic:
             "torch_rng": torch.get_rng_state(),
             "episode": self.episode,
             "env_steps": self.env_steps,
+            "demonstrator_env_steps": self.demonstrator_env_steps,
             "demonstrations_used": self.demonstrations_used,
         }
 
@@ -424,8 +450,26 @@ class ActorCritic:
         torch.set_rng_state(state["torch_rng"])
         self.episode = state["episode"]
         self.env_steps = state["env_steps"]
+        self.demonstrator_env_steps = state.get("demonstrator_env_steps", 0)
         self.demonstrations_used = state["demonstrations_used"]
         self._sync_actor()
+
+
+def actor_objective(
+    log_prob: torch.Tensor,
+    advantage: torch.Tensor,
+    entropy: torch.Tensor,
+    entropy_coef: float,
+    policy_loss: str,
+) -> torch.Tensor:
+    """The actor's loss ``−reduce_t(log π(a_t|s_t) Â_t) − c_H · reduce_t(H[π(·|s_t)])``.
+
+    ``policy_loss="mean"`` reduces over the steps by their mean, ``"sum"`` by line 18's
+    ``Σ_t``; the entropy bonus is reduced the same way, so its weight relative to the
+    policy-gradient term does not depend on the option.
+    """
+    reduce = torch.mean if policy_loss == "mean" else torch.sum
+    return -reduce(log_prob * advantage) - entropy_coef * reduce(entropy)
 
 
 def make_optimizer(kind: str, module: nn.Module, lr: float, weight_decay: float = 0.0):

@@ -117,15 +117,20 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
 
     rows, errors = [], []
     for name, cls in robot_classes().items():
-        for variant in cls.actions:
+        versions = [False, True] if cls.supports_absorbing else [False]
+        for variant, absorbing in ((v, a) for v in cls.actions for a in versions):
             try:
                 task = cls(variant)
+                if absorbing:
+                    task.make_absorbing()
                 row = task.describe()
             except Exception as exc:  # a broken robot must not hide the others
                 errors.append(f"robot {name!r} ({variant}): {exc}")
                 continue
             row["variant"] = variant
-            row["description"] = task.description
+            row["description"] = task.description + (
+                " (termination-free: absorbing until the time limit)" if absorbing else ""
+            )
             row["state"] = list(task.state_names)
             row["survival"] = task.survival
             row["score_cap"] = task.score_cap

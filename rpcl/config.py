@@ -12,6 +12,7 @@ the text as literally as it can be read.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -53,6 +54,24 @@ class RPCLConfig:
     # text), "tanh" (bounded output in (-1, 1)), "weight_decay" (L2 on φ, see below).
     reward_scale: str = "tanh"
     reward_weight_decay: float = 0.0
+    # φ-update designs (each keeps eq. 8's gradient direction, or states how it departs).
+    # The first φ step of the text saturates tanh at once: eq. 6 is linear in g, so its
+    # minimiser under a bound is g = ±1 everywhere, and ε₁ = 0.1 times a gradient that sums
+    # up to H = 1/(1 − max Γ) discounted steps per trajectory moves g's pre-activation by ~20.
+    # (a) "horizon": divide ε₁ by H = 1/(1 − max(Γ ∪ {γ})), the largest total weight
+    #     Σ_j γ^(j−1) eq. 8 can give one trajectory, so a φ step's size no longer grows with
+    #     the task's horizon. A scalar on the whole gradient: eq. 8's direction is kept
+    #     exactly (dividing by each trajectory's own length would re-weight τ⁺ against τ*
+    #     and change the direction). "none": ε₁ as given.
+    reward_step_scale: str = "none"
+    # (b) a trust region: rescale φ's gradient to this L2 norm when it is longer (None:
+    #     off). The direction is kept; only the step length is bounded.
+    reward_grad_clip: float | None = None
+    # (c) a scale regulariser λ · mean_s g(s)² over the states of the φ step. Eq. 6 alone is
+    #     linear in g and has no finite minimiser; with it, the minimiser of
+    #     Σ_s c_s g(s) + λ/N Σ_s g(s)² is g(s) = −N c_s / (2λ): demonstrated states up,
+    #     the learner's down, in proportion to eq. 8's weights. 0: off (the text).
+    reward_l2: float = 0.0
     # Reward index: "next" scores the transition s_t -> s_{t+1} with g(s_{t+1}), as G sums
     # g(s_1..s_T); "current" uses g(s_t) as Â_t is written in Section 3.3.
     reward_index: str = "next"
@@ -74,12 +93,13 @@ class RPCLConfig:
     entropy_coef: float = 0.01
     policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
     # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
-    # "utility" stops once the learner's stereo utility under the current φ has matched the
-    # demonstrations' for ``stop_patience`` consecutive reward steps.
+    # "utility" stops once the learner's stereo utility has matched the demonstrations',
+    # D = U(τ⁺) − U(τ*) ≥ 0 under the φ the policy was trained on (read before each φ step,
+    # line 29), for ``stop_patience`` consecutive φ steps.
     stop: str = "none"
     stop_patience: int = 3
     plus_rollout: str = "sample"  # θ⁺ roll-out (line 26): "sample" from π or "greedy"
-    s0: str = "sample"  # s0 of a reward step (line 25): fresh draw from the distribution
+    s0: str = "sample"  # s0 of a reward step (line 26): fresh draw from the distribution
     # Controls (issue 9): "learned" (RPCL), "constant" (+1 per step, never updated),
     # "frozen" (random reward net, never updated), "env" (AC with the env reward).
     reward_source: str = "learned"
@@ -112,6 +132,7 @@ _CHOICES = {
     "reward_optimizer": ("sgd", "adam"),
     "policy_optimizer": ("sgd", "adam"),
     "reward_scale": ("none", "tanh", "weight_decay"),
+    "reward_step_scale": ("none", "horizon"),
     "reward_index": ("next", "current"),
     "inventory": ("states", "returns"),
     "terminal": ("zero", "absorbing"),
@@ -148,16 +169,22 @@ def validate(c: RPCLConfig) -> None:
     if c.n_samples > c.capacity:
         bad("n_samples", f"n must not exceed the inventory capacity N={c.capacity}")
     for name in ("reward_lr", "policy_lr", "critic_lr"):
-        if not getattr(c, name) > 0:
-            bad(name, "learning rates must be positive")
-    for name in ("reward_weight_decay", "entropy_coef"):
-        if getattr(c, name) < 0:
-            bad(name, "must be >= 0")
+        if not (getattr(c, name) > 0 and math.isfinite(getattr(c, name))):
+            bad(name, "learning rates must be finite and positive")
+    for name in ("reward_weight_decay", "entropy_coef", "reward_l2"):
+        if not getattr(c, name) >= 0 or not math.isfinite(getattr(c, name)):
+            bad(name, "must be a finite number >= 0")
+    if c.reward_grad_clip is not None and not (
+        c.reward_grad_clip > 0 and math.isfinite(c.reward_grad_clip)
+    ):
+        bad("reward_grad_clip", "the gradient-norm bound must be a finite number > 0 (None: off)")
     if not 0.0 <= c.demo_epsilon <= 1.0:
         bad("demo_epsilon", "a probability must be in [0, 1]")
     for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
         if any(int(h) < 1 for h in getattr(c, name)):
             bad(name, "layer sizes must be positive")
+    if c.reward_step_scale == "horizon" and max(*c.gammas, c.gamma) >= 1.0:
+        bad("reward_step_scale", "the horizon H = 1/(1 − max(Γ ∪ {γ})) needs every discount < 1")
     for name, allowed in _CHOICES.items():
         if getattr(c, name) not in allowed:
             bad(name, f"choose one of {list(allowed)}")
@@ -250,6 +277,9 @@ def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
                 out[key] = int(raw)
             elif kind == "float":
                 out[key] = float(raw)
+            elif kind == "float | None":
+                none = raw.strip().lower() in ("none", "null", "off", "")
+                out[key] = None if none else float(raw)
             else:
                 out[key] = raw
         except ValueError as exc:

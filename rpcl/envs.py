@@ -3,6 +3,11 @@
 ``gymnasium.make("rpcl/CartPole-v0")`` (and ``rpcl/CartPole-continuous-v0`` etc.) is this
 class with one simulator copy. ``reset(options={"initial_state": s})`` starts from a given
 full state, which is how every method is run from the same initial states.
+
+The termination-free versions (``rpcl/CartPole-absorbing-v0`` ...) never terminate: after a
+terminal event the state is held (absorbing), each further step returns the task's
+``absorbing_reward`` and ``info["absorbed"] = True``, and the episode is truncated at the
+time limit.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from robots import Task, load_task, robot_classes
+from robots import ABSORBING_SUFFIX, Task, load_task, robot_classes
 
 
 class RobotEnv(gym.Env):
@@ -39,6 +44,7 @@ class RobotEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
         self.sim = self.task.make_simulator(1)
         self.steps = 0
+        self.absorbed = False
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -52,18 +58,26 @@ class RobotEnv(gym.Env):
             state = self.task.sample_initial_states(self.np_random, 1)
         self.sim.set_state(state)
         self.steps = 0
+        self.absorbed = False
         return self._observation(), {"state": state[0].copy()}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         act = self.task.check_action(action, 1)
-        result = self.task.step(self.sim, act)
         self.steps += 1
-        terminated = bool(result.failed[0] or result.reached[0])
+        if self.absorbed:  # termination-free version: the terminal state is held
+            truncated = self.steps >= self.task.time_limit
+            info = {"score": 0.0, "failed": False, "reached": False, "absorbed": True}
+            return self._observation(), float(self.task.absorbing_reward), False, truncated, info
+        result = self.task.step(self.sim, act)
+        ended = bool(result.failed[0] or result.reached[0])
+        self.absorbed = ended and self.task.absorbing
+        terminated = ended and not self.task.absorbing
         truncated = not terminated and self.steps >= self.task.time_limit
         info = {
             "score": float(result.score[0]),
             "failed": bool(result.failed[0]),
             "reached": bool(result.reached[0]),
+            "absorbed": self.absorbed,
         }
         return self._observation(), float(result.reward[0]), terminated, truncated, info
 
@@ -72,19 +86,21 @@ class RobotEnv(gym.Env):
 
 
 def register_envs() -> list[str]:
-    """Register ``rpcl/<Robot>[-variant]-v0`` for every robot and variant; return the ids."""
+    """Register ``rpcl/<Robot>[-variant][-absorbing]-v0`` for every robot, variant and
+    termination-free version; return the ids."""
     ids = []
     for name, cls in robot_classes().items():
         for variant in cls.actions:
             suffix = "" if variant == next(iter(cls.actions)) else f"-{variant}"
-            env_id = f"rpcl/{cls.env_name}{suffix}-v0"
-            task_id = name if not suffix else f"{name}{suffix}"
-            if env_id not in gym.registry:
-                gym.register(
-                    env_id,
-                    entry_point=RobotEnv,
-                    kwargs={"task": task_id},
-                    disable_env_checker=False,
-                )
-            ids.append(env_id)
+            versions = [suffix, suffix + ABSORBING_SUFFIX] if cls.supports_absorbing else [suffix]
+            for version in versions:
+                env_id = f"rpcl/{cls.env_name}{version}-v0"
+                if env_id not in gym.registry:
+                    gym.register(
+                        env_id,
+                        entry_point=RobotEnv,
+                        kwargs={"task": f"{name}{version}"},
+                        disable_env_checker=False,
+                    )
+                ids.append(env_id)
     return ids

@@ -44,6 +44,8 @@ class EvaluationResult:
     wall_time: float
     trajectories: list[np.ndarray] | None = None  # states s_0..s_T per episode
     actions: list[np.ndarray] | None = None  # a_0..a_{T-1} per episode
+    rewards: list[np.ndarray] | None = None  # environment rewards r_0..r_{T-1} per episode
+    reached: np.ndarray | None = None  # the episode ended at its goal
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -101,7 +103,7 @@ def rollout(
     initial_states
         Shape ``(B, task.state_dim)``.
     record, record_actions
-        Keep each episode's state sequence (and action sequence).
+        Keep each episode's state sequence and environment rewards (and action sequence).
     max_steps
         Override of ``task.time_limit``.
     """
@@ -118,6 +120,7 @@ def rollout(
     scores, lengths = np.zeros(B), np.zeros(B, dtype=np.int64)
     failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
     history = [state] if record else None
+    reward_history: list[np.ndarray] = []
     act_history: list[np.ndarray] | None = [] if record_actions else None
     null = task.null_action(B)
     for _ in range(horizon):
@@ -135,6 +138,7 @@ def rollout(
         reached |= alive & result.reached & ~result.failed
         if record:
             history.append(state)
+            reward_history.append(np.where(alive, result.reward, 0.0))
         if record_actions:
             act_history.append(action)
         alive &= ~(result.failed | result.reached)
@@ -142,10 +146,12 @@ def rollout(
             break
     scores += task.terminal_score(state, reached)
     success = reached | (~failed if task.survival else np.zeros(B, dtype=bool))
-    trajectories = actions = None
+    trajectories = actions = rewards = None
     if record:
         stacked = np.stack(history, axis=1)  # (B, T+1, state_dim)
         trajectories = [stacked[i, : lengths[i] + 1].copy() for i in range(B)]
+        paid = np.stack(reward_history, axis=1) if reward_history else np.zeros((B, 0))
+        rewards = [paid[i, : lengths[i]].copy() for i in range(B)]
     if record_actions:
         acts = np.stack(act_history, axis=1)
         actions = [acts[i, : lengths[i]].copy() for i in range(B)]
@@ -162,6 +168,8 @@ def rollout(
         wall_time=time.perf_counter() - start,
         trajectories=trajectories,
         actions=actions,
+        rewards=rewards,
+        reached=reached,
     )
 
 

@@ -84,11 +84,15 @@ class OnlineDemonstrations:
         )
         self.count += len(s0)
         out = []
-        for states, actions, score in zip(
-            result.trajectories, result.actions, result.scores, strict=True
+        for i, (states, actions) in enumerate(
+            zip(result.trajectories, result.actions, strict=True)
         ):
             traj = _trajectory(self.task, states, actions)
-            traj.score = float(score)
+            traj.score = float(result.scores[i])
+            traj.env_rewards = result.rewards[i].astype(np.float32)
+            traj.failed, traj.reached = bool(result.failed[i]), bool(result.reached[i])
+            ended = traj.failed or traj.reached
+            traj.truncated = not ended and traj.length >= self.task.time_limit
             out.append(traj)
         return out
 

@@ -14,12 +14,19 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from robots import RobotError, Task, load_task
 from rpcl import baselines
 from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, save_snapshot
 from rpcl.config import RPCLConfig, default_config
+from rpcl.diagnostics import (
+    PROBE_SIZE,
+    probe_initial_states,
+    reward_to_go_rank_correlation,
+    torch_inputs,
+)
 from rpcl.learner import RPCL, NonFiniteError
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -51,6 +58,9 @@ CURVE_FIELDS = [
     "actor_loss",
     "critic_loss",
     "reward_scale",
+    "reward_saturated_frac",  # rpcl.diagnostics, at every reward step (RPCL and controls)
+    "reward_spread",
+    "reward_mean",
     "env_steps",
     "wall_time_s",
 ]
@@ -208,10 +218,51 @@ def train_run(
     if bar is not None:
         bar.close()
     summary = {**meta, **result, "wall_time_s": round(time.perf_counter() - start, 2)}
+    if isinstance(learner, RPCL) and config.reward_source != "env":
+        summary["reward_diagnostics"] = final_reward_diagnostics(learner, demonstrator)
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1))
     tmp.replace(out / "summary.json")
     return summary
+
+
+def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[str, Any]:
+    """The trained reward's diagnostics (rpcl.diagnostics): saturation and spread on the
+    probe set, and — analysis only, never seen by the learner — the rank correlation of g
+    with the environment's reward-to-go on ``demonstrator``'s states from the probe initial
+    states (``None`` without a demonstrator)."""
+    out: dict[str, Any] = {
+        "probe": f"{PROBE_SIZE} observations uniform in the task's probe box (Task.probe_box)",
+        **learner.reward_diagnostics(),
+        "reward_rank_corr": None,
+    }
+    if demonstrator is None:
+        return out
+    from controllers import load_demonstrator  # wiring: the learner never imports it
+    from rpcl.evaluation import rollout
+
+    task = learner.task
+    result = rollout(
+        task,
+        load_demonstrator(demonstrator, task),
+        probe_initial_states(task),
+        record=True,
+        record_actions=True,
+    )
+    g = []
+    for states, actions in zip(result.trajectories, result.actions, strict=True):
+        obs = task.observe(states[:-1])
+        with_actions = actions if learner.config.reward_input == "state_action" else None
+        x = torch_inputs(task, obs, with_actions)
+        if learner.config.reward_source == "constant":
+            g.append(np.ones(len(x)))
+            continue
+        with torch.no_grad():
+            g.append(learner.reward(x).double().numpy())
+    out["reward_rank_corr"] = reward_to_go_rank_correlation(g, result.rewards)
+    states = int(result.lengths.sum())
+    out["rank_corr_on"] = f"{len(g)} {demonstrator} demonstrations, probe s0 ({states} states)"
+    return out
 
 
 def _same_run(saved: dict[str, Any], meta: dict[str, Any]) -> bool:

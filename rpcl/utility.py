@@ -31,9 +31,32 @@ def stereo_utility(rewards: torch.Tensor, gammas: Sequence[float]) -> torch.Tens
     return discounted_return(rewards, gammas).mean()
 
 
-def stereo_weights(gammas: Sequence[float], length: int) -> np.ndarray:
-    """Per-step weights of U: ``U = Σ_j w_j g(s_j)`` with ``w_j = mean_γ γ^(j-1)``."""
-    return discount_matrix(gammas, length).mean(axis=0)
+def stereo_weights(gammas: Sequence[float], length: int, absorbed: int = 0) -> np.ndarray:
+    """Per-step weights of U: ``U = Σ_j w_j g(s_j)`` with ``w_j = mean_γ γ^(j-1)``.
+
+    ``absorbed`` steps spent in the terminal state ``s_T`` after the episode ended (the
+    termination-free task versions) add their discounted weight to ``w_T``.
+    """
+    return discount_weights(gammas, length, absorbed).mean(axis=0)
+
+
+def discount_weights(gammas: Sequence[float], length: int, absorbed: int = 0) -> np.ndarray:
+    """:func:`discount_matrix` with the absorbed tail on the last step, shape ``(|Γ|, T)``:
+    ``W[k, T-1] += Σ_{j=T+1..T+absorbed} Γ_k^(j-1)`` (a state held for ``absorbed`` more
+    steps earns its reward that many more times)."""
+    W = discount_matrix(gammas, length)
+    if absorbed and length:
+        g = np.asarray(gammas, dtype=np.float64)
+        W[:, -1] += g**length * geometric_sum(g, absorbed)
+    return W
+
+
+def geometric_sum(gamma: float | np.ndarray, steps: int) -> float | np.ndarray:
+    """``Σ_{i=0}^{steps-1} γ^i`` (``steps`` where ``γ = 1``)."""
+    g = np.asarray(gamma, dtype=np.float64)
+    safe = np.where(g < 1.0, g, 0.5)
+    out = np.where(g < 1.0, (1.0 - safe**steps) / (1.0 - safe), float(steps))
+    return float(out) if out.ndim == 0 else out
 
 
 def eq8_weights(
@@ -43,6 +66,9 @@ def eq8_weights(
     gamma: float,
     gammas: Sequence[float],
     rho: float,
+    inventory_absorbed: Sequence[int] | None = None,
+    plus_absorbed: int = 0,
+    demo_absorbed: int = 0,
 ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """Coefficients of ``∇_φ g(s|φ)`` in eq. 8, per state.
 
@@ -51,12 +77,18 @@ def eq8_weights(
         ∂L/∂φ = − (1−ρ)/n Σ_k Σ_j γ^(j−1) ∇g(s^k_j) + ρ/|Γ| Σ_γ Σ_j γ^(j−1) (∇g(s⁺_j) − ∇g(s*_j))
 
     so ``∂L/∂φ = Σ_s c_s ∇g(s)``. Returns ``(c for each inventory trajectory, c for τ⁺,
-    c for τ*)``; descending ``Σ_s c_s g(s)`` is the φ step of Algorithm 1, line 28.
+    c for τ*)``; descending ``Σ_s c_s g(s)`` is the φ step of Algorithm 1, line 30. The
+    ``*_absorbed`` counts are each trajectory's steps held in its terminal state before
+    the horizon (termination-free tasks; 0 elsewhere): they weigh ``s_T`` more.
     """
     n = len(inventory_lengths)
-    inventory = [-(1.0 - rho) / n * gamma ** np.arange(T) for T in inventory_lengths]
-    plus = rho * stereo_weights(gammas, plus_length)
-    demo = -rho * stereo_weights(gammas, demo_length)
+    absorbed = list(inventory_absorbed) if inventory_absorbed is not None else [0] * n
+    inventory = [
+        -(1.0 - rho) / n * discount_weights([gamma], T, k)[0]
+        for T, k in zip(inventory_lengths, absorbed, strict=True)
+    ]
+    plus = rho * stereo_weights(gammas, plus_length, plus_absorbed)
+    demo = -rho * stereo_weights(gammas, demo_length, demo_absorbed)
     return inventory, plus, demo
 
 

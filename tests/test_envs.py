@@ -58,7 +58,7 @@ def test_reset_to_a_given_initial_state(env_id):
     obs, info = env.reset(options={"initial_state": s})
     np.testing.assert_allclose(info["state"], s, rtol=0, atol=0)
     held = env.sim.get_state()[0]
-    if env_id == "rpcl/MountainCar-continuous-v0":  # gymnasium keeps this state in float32
+    if env_id.startswith("rpcl/MountainCar-continuous"):  # gymnasium keeps it in float32
         np.testing.assert_array_equal(held, s.astype(np.float32))
     else:  # exactly the given state, bit for bit
         np.testing.assert_array_equal(held, s)

@@ -42,6 +42,7 @@ class CartPole(MujocoTask):
     higher_is_better = True
     score_name = "steps balanced"
     score_cap = 1000.0
+    supports_absorbing = True  # `<task>-absorbing`: see README.md
 
     # Failure thresholds of gymnasium's CartPole (a task choice, not physics).
     x_threshold = 2.4

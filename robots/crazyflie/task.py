@@ -306,6 +306,14 @@ class Crazyflie(MujocoTask):
     higher_is_better = False
     score_name = "landing distance to origin (m)"
     score_cap = None
+    supports_absorbing = True  # `<task>-absorbing`: see README.md
+
+    def probe_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reward diagnostics' probe box: the flight region from the start (x ≈ −1.2 m)
+        to the goal, 0-1 m high, at velocities up to the set-point bound."""
+        v = self.max_speed
+        return np.array([-1.5, -0.5, 0.0, -v, -v, -v]), np.array([0.5, 0.5, 1.0, v, v, v])
+
     # Copies 10 m apart along y never meet: the flight box below is 6 m wide.
     copy_spacing = (0.0, 10.0, 0.0)
 

@@ -197,6 +197,7 @@ class MountainCar(Task):
     # gymnasium truncates at 200 (discrete) / 999 (continuous) steps; the paper reports
     # episodes longer than 200, so both variants here run to 1000 steps.
     time_limit = 1000
+    supports_absorbing = True  # `<task>-absorbing`: see README.md
     control_period = 1.0  # one gymnasium step; the model has no physical time unit
     survival = False
     higher_is_better = False
