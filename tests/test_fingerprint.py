@@ -6,7 +6,9 @@ below trains a few short episodes of RPCL on one robot and hashes everything the
 and saw: the policy, critic and reward parameters, the margins D, the environment steps
 and the inventory's trajectories. The expected hashes were recorded on the code *before*
 those changes (main at 82931d6), so a fast path that changes any number, even in the last
-bit, fails here. One deliberate exception: the two crazyflie cases were recorded again
+bit, fails here. Re-recorded when the φ step's margin D came to be read before the step
+(Algorithm 1, line 29; the learned parameters unchanged) and when the drone's inner loop
+was written out with sums in a fixed order. One deliberate exception: the two crazyflie cases were recorded again
 after the drone's inner loop was written out with sums in a fixed order instead of matmul
 and einsum (whose order of additions depends on the BLAS kernel the CPU picks), the one
 change of numbers of this work; ``tests/test_crazyflie_fast.py`` checks that it is the same
@@ -67,13 +69,13 @@ def fingerprint(task_id: str, demonstrator: str, episodes: int, limit: int, over
 
 
 EXPECTED: dict[str, str] = {
-    "cartpole": "cd64101fdaf37ae4",
-    "cartpole-continuous": "235ce6763e6e2a3b",
-    "crazyflie": "9fbeeeef5d5c21c8",
-    "crazyflie-continuous": "03cc13b96aee5e15",
-    "mountaincar": "05c7f3a5714d1d96",
-    "mountaincar-continuous": "c4fb19e738a49e52",
-    "walker": "617a6dc056701f32",
+    "cartpole": "68c4940830fd1bf4",
+    "cartpole-continuous": "d1e5e20913e59c17",
+    "crazyflie": "a41fed97d67fb2cd",
+    "crazyflie-continuous": "1d1f83a29fa26940",
+    "mountaincar": "50872722b7db89d4",
+    "mountaincar-continuous": "11eeff0fba19fa01",
+    "walker": "52692e208e0ca9b0",
 }
 
 
