@@ -3,17 +3,17 @@
 Issue 14 rewrote the hot path of training (the drone's inner loop, the walker's wrapper, the
 MountainCar simulator, the one-row policy forward, the demonstrators' roll-outs). Each case
 below trains a few short episodes of RPCL on one robot and hashes everything the run learned
-and saw: the policy, critic and reward parameters, the margins D, the environment steps
-and the inventory's trajectories. The expected hashes were recorded on the code *before*
-those changes (main at 82931d6), so a fast path that changes any number, even in the last
-bit, fails here. Re-recorded when the φ step's margin D came to be read before the step
-(Algorithm 1, line 29; the learned parameters unchanged) and when the drone's inner loop
-was written out with sums in a fixed order. One deliberate exception: the two crazyflie cases were recorded again
-after the drone's inner loop was written out with sums in a fixed order instead of matmul
-and einsum (whose order of additions depends on the BLAS kernel the CPU picks), the one
-change of numbers of this work; ``tests/test_crazyflie_fast.py`` checks that it is the same
-control law to rounding (1e-12), and the compiled one-copy kernel then had to match the
-re-recorded fingerprints exactly.
+and saw: the policy, critic and reward parameters, the margins D, the environment steps and
+the inventory's trajectories. The expected hashes were recorded on the code *before* those
+changes (main at 82931d6), so a fast path that changes any number, even in the last bit,
+fails here. All cases were re-recorded once when the φ step's margin D came to be read
+before the step (Algorithm 1, line 29; the learned parameters unchanged, only the logged D).
+One deliberate exception: the two crazyflie cases were recorded again after the drone's
+inner loop was written out with sums in a fixed order instead of matmul and einsum (whose
+order of additions depends on the BLAS kernel the CPU picks), the one change of numbers of
+this work; ``tests/test_crazyflie_fast.py`` checks that it is the same control law to
+rounding (1e-12), and the compiled one-copy kernel then had to match the re-recorded
+fingerprints exactly.
 
 Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the
 test short; the code paths are those of full-length training.
