@@ -35,13 +35,16 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
                               # the cells, longest first, and seeds the time estimate)
     eval_states = 50          # optional: this robot's evaluation states (default: suite's)
 
-Robots that are not registered (not installed yet), demonstrators that do not drive a task,
-methods the trainer does not know and methods that do not apply to a robot (MaxEnt IRL
-needs the tabular model of the discrete MountainCar) are skipped with a note, never a
-crash, so a preset may name robots other engineers are still adding. A ``[[robot]]`` block
-with ``methods = []`` only evaluates its demonstrators. Two variants that resolve to the same
-configuration on a robot (``gamma-0.9-0.995`` is the cart-pole's default Γ) run once; the
-cell records the other names as aliases.
+Every value is checked against one typed schema before any work (:func:`parse_suite`:
+strict types, finite numbers, evaluation sizes within the fixed set, hyper-parameters and
+baseline settings typed by their fields), and every name is resolved (:func:`expand`): an
+unknown robot, method or demonstrator, a demonstrator that does not drive its task, a group
+naming a robot with no block, or a suite that would run no cell is a :class:`SuiteError`
+reporting the file, the key, the value and why. Methods that do not apply to a robot
+(MaxEnt IRL needs the tabular model of the discrete MountainCar) are skipped with a note.
+A ``[[robot]]`` block with ``methods = []`` only evaluates its demonstrators. Two variants
+that resolve to the same configuration on a robot (``gamma-0.9-0.995`` is the cart-pole's
+default Γ) run once; the cell records the other names as aliases.
 """
 
 from __future__ import annotations
@@ -50,10 +53,14 @@ import hashlib
 import json
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
+
+from robots import RobotError
+from rpcl.schema import SchemaError, check_value
 
 PRESET_DIR = Path(__file__).with_name("presets")
 SOURCE_PACKAGES = ("rpcl", "robots", "controllers")
@@ -61,7 +68,7 @@ DEMONSTRATOR_PREFIX = "demonstrator:"
 DEFAULT_VARIANT = "default"
 
 
-class SuiteError(ValueError):
+class SuiteError(RobotError):
     """A suite file is malformed or names something inconsistent. The message says what."""
 
 
@@ -269,123 +276,235 @@ def load_suite(preset: str | Path) -> Suite:
     return parse_suite(text, source=str(path))
 
 
+_TOP_KEYS = (
+    "name",
+    "description",
+    "seeds",
+    "eval_states",
+    "checkpoint_every_s",
+    "workers",
+    "variants",
+    "group",
+    "robot",
+)
+_GROUP_KEYS = ("methods", "variants", "seeds", "episodes", "robots")
+
+
+class _Reader:
+    """Typed reads of one suite file's values; the first problem raises a
+    :class:`SuiteError` naming the file, the key, the value and why."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, where: str, value: Any, why: str) -> SuiteError:
+        shown = "(missing)" if value is _MISSING else _show(value)
+        return SuiteError(f"{self.source}: {where} = {shown}: {why}")
+
+    def table(self, value: Any, where: str) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(where, value, "expected a table")
+        return value
+
+    def keys(self, table: dict[str, Any], known: tuple[str, ...] | set[str], where: str) -> None:
+        for key in table:
+            if key not in known:
+                raise self.fail(
+                    f"{where}{key}", table[key], f"unknown key; known: {', '.join(sorted(known))}"
+                )
+
+    def get(
+        self,
+        table: dict[str, Any],
+        key: str,
+        annotation: Any,
+        where: str,
+        default: Any = None,
+        check: Callable[[Any], str | None] | None = None,
+    ) -> Any:
+        """``table[key]`` checked against ``annotation`` (and ``check``: a reason or None)."""
+        if key not in table:
+            return default
+        value = table[key]
+        try:
+            typed = check_value(value, annotation)
+        except SchemaError as exc:
+            raise self.fail(f"{where}{key}", value, str(exc)) from None
+        why = check(typed) if check is not None else None
+        if why:
+            raise self.fail(f"{where}{key}", value, why)
+        return typed
+
+    def overrides(self, table: Any, where: str) -> dict[str, Any]:
+        """A table of hyper-parameters / baseline settings, each typed by its field."""
+        table = self.table(table, where)
+        types = override_types()
+        for key, value in table.items():
+            if key not in types:
+                raise self.fail(
+                    f"{where}.{key}",
+                    value,
+                    "unknown hyper-parameter or baseline setting; known: "
+                    + ", ".join(sorted(types)),
+                )
+        return {k: self.get(table, k, types[k], f"{where}.") for k in table}
+
+
+_MISSING = object()
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_show(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
+def _positive(x: Any) -> str | None:
+    return None if x > 0 else "must be positive"
+
+
+def _at_least_1(x: int) -> str | None:
+    return None if x >= 1 else "must be at least 1"
+
+
+def _eval_size(x: int) -> str | None:
+    from robots import EVALUATION_SIZE
+
+    if 1 <= x <= EVALUATION_SIZE:
+        return None
+    return f"must be in [1, {EVALUATION_SIZE}] (the states of the fixed evaluation set)"
+
+
+def _seeds(xs: tuple[int, ...]) -> str | None:
+    if not xs:
+        return "seeds must be a non-empty list of distinct integers"
+    if len(set(xs)) != len(xs):
+        return "seeds must be distinct"
+    if min(xs) < 0:
+        return "seeds must be >= 0"
+    return None
+
+
+def _non_empty(xs: tuple[Any, ...]) -> str | None:
+    return None if xs else "must not be empty"
+
+
+def override_types() -> dict[str, Any]:
+    """Every key a variant or a robot's ``overrides`` may set, with its type: the fields of
+    :class:`rpcl.config.RPCLConfig`, ``paper_literal``, and every baseline's settings."""
+    from rpcl import baselines
+    from rpcl.config import config_types
+
+    types = config_types(switches=True)
+    for method in baselines.BASELINES:
+        types.update(baselines.setting_types(method))
+    return types
+
+
 def parse_suite(text: str, source: str = "<string>") -> Suite:
-    """Parse the TOML text of a suite; malformed content raises :class:`SuiteError`."""
+    """Parse the TOML text of a suite against its typed schema.
+
+    Every value is checked strictly (no string or float becomes an int, numbers finite,
+    evaluation sizes within the fixed set, hyper-parameters typed by their fields); names
+    of robots, methods and demonstrators are resolved by :func:`expand`.
+
+    Raises
+    ------
+    SuiteError
+        The first problem, as ``file: key = value: why``.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SuiteError(f"{source}: not valid TOML: {exc}") from exc
-    known = {
-        "name",
-        "description",
-        "seeds",
-        "eval_states",
-        "checkpoint_every_s",
-        "workers",
-        "variants",
-        "group",
-        "robot",
-    }
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise SuiteError(f"{source}: unknown top-level key(s) {unknown}; known: {sorted(known)}")
-    variants = {DEFAULT_VARIANT: {}}
-    for name, overrides in (data.get("variants") or {}).items():
-        if not isinstance(overrides, dict):
-            raise SuiteError(f"{source}: variant {name!r} must be a table of overrides")
-        variants[name] = dict(overrides)
+    r = _Reader(source)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise r.fail(key, data[key], f"unknown top-level key; known: {', '.join(_TOP_KEYS)}")
+    variants: dict[str, dict[str, Any]] = {DEFAULT_VARIANT: {}}
+    for name, overrides in r.table(data.get("variants", {}), "variants").items():
+        variants[name] = r.overrides(overrides, f"variants.{name}")
     groups = []
-    for i, g in enumerate(data.get("group") or []):
-        methods = g.get("methods")
-        if not methods or not isinstance(methods, list):
-            raise SuiteError(f"{source}: group {i + 1} needs a non-empty list 'methods'")
-        names = tuple(g.get("variants") or (DEFAULT_VARIANT,))
-        missing = [v for v in names if v not in variants]
-        if missing:
-            raise SuiteError(
-                f"{source}: group {i + 1} names undefined variant(s) {missing}; "
-                f"defined: {sorted(variants)}"
-            )
-        extra = sorted(set(g) - {"methods", "variants", "seeds", "episodes", "robots"})
-        if extra:
-            raise SuiteError(f"{source}: group {i + 1} has unknown key(s) {extra}")
-        g_seeds = g.get("seeds")
-        if g_seeds is not None:
-            if not isinstance(g_seeds, list) or not g_seeds or len(set(g_seeds)) != len(g_seeds):
-                raise SuiteError(f"{source}: group {i + 1}: seeds must be distinct integers")
-            g_seeds = tuple(int(x) for x in g_seeds)
+    group_tables = r.get(data, "group", list[dict[str, Any]], "", [])
+    for i, g in enumerate(group_tables):
+        where = f"[[group]] #{i + 1}: "
+        r.keys(g, _GROUP_KEYS, where)
+        if "methods" not in g:
+            raise r.fail(f"{where}methods", _MISSING, "a group needs a non-empty list 'methods'")
+        methods = r.get(g, "methods", tuple[str, ...], where, check=_non_empty)
+        names = r.get(g, "variants", tuple[str, ...], where, (DEFAULT_VARIANT,), _non_empty)
+        for v in names:
+            if v not in variants:
+                raise r.fail(
+                    f"{where}variants",
+                    list(names),
+                    f"names undefined variant {v!r}; defined: {', '.join(sorted(variants))}",
+                )
+        g_seeds = r.get(g, "seeds", tuple[int, ...], where, check=_seeds)
         g_eps = g.get("episodes")
-        ok_eps = (
-            g_eps is None
-            or g_eps == "default"
-            or (isinstance(g_eps, int) and g_eps >= 1)
-            or (
+        if g_eps is not None and g_eps != "default":
+            ok = (isinstance(g_eps, int) and not isinstance(g_eps, bool) and g_eps >= 1) or (
                 isinstance(g_eps, dict)
-                and all(isinstance(v, int) and v >= 1 for v in g_eps.values())
-            )
-        )
-        if not ok_eps:
-            raise SuiteError(
-                f"{source}: group {i + 1}: episodes must be a positive int, a table "
-                '{task = int} or "default"'
-            )
-        g_robots = g.get("robots")
-        if g_robots is not None and not (
-            isinstance(g_robots, list) and all(isinstance(r, str) for r in g_robots)
-        ):
-            raise SuiteError(f"{source}: group {i + 1}: robots must be a list of task ids")
-        groups.append(
-            Group(tuple(methods), names, g_seeds, g_eps, tuple(g_robots) if g_robots else None)
-        )
+                and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1
+                        for v in g_eps.values())
+            )  # fmt: skip
+            if not ok:
+                raise r.fail(
+                    f"{where}episodes",
+                    g_eps,
+                    'episodes must be a positive int, a table {task = int} or "default"',
+                )
+        g_robots = r.get(g, "robots", tuple[str, ...], where, check=_non_empty)
+        groups.append(Group(methods, names, g_seeds, g_eps, g_robots))
     robots = []
-    for i, r in enumerate(data.get("robot") or []):
-        if "task" not in r:
-            raise SuiteError(f"{source}: robot block {i + 1} needs 'task'")
-        fields_ = set(RobotEntry.__dataclass_fields__)
-        extra = sorted(set(r) - fields_)
-        if extra:
-            raise SuiteError(f"{source}: robot {r['task']!r} has unknown key(s) {extra}")
-        demonstrator = r.get("demonstrator")
-        demos = tuple(r.get("demonstrators") or ([demonstrator] if demonstrator else []))
+    robot_tables = r.get(data, "robot", list[dict[str, Any]], "", [])
+    for i, t in enumerate(robot_tables):
+        where = f"[[robot]] #{i + 1}: "
+        if "task" not in t:
+            raise r.fail(f"{where}task", _MISSING, "a robot block needs 'task'")
+        task = r.get(t, "task", str, where)
+        where = f"[[robot]] #{i + 1} ({task}): "
+        r.keys(t, set(RobotEntry.__dataclass_fields__), where)
+        demonstrator = r.get(t, "demonstrator", str, where)
+        demos = r.get(t, "demonstrators", tuple[str, ...], where, ())
+        demos = demos or ((demonstrator,) if demonstrator else ())
         if demonstrator and demonstrator not in demos:
             demos = (demonstrator, *demos)
-        episodes = r.get("episodes")
-        if episodes is not None and (not isinstance(episodes, int) or episodes < 1):
-            raise SuiteError(f"{source}: robot {r['task']!r}: episodes must be a positive int")
-        episode_s = r.get("episode_s")
-        if episode_s is not None and (not isinstance(episode_s, (int, float)) or episode_s <= 0):
-            raise SuiteError(f"{source}: robot {r['task']!r}: episode_s must be positive")
         robots.append(
             RobotEntry(
-                task=str(r["task"]),
+                task=task,
                 demonstrator=demonstrator,
                 demonstrators=demos,
-                episodes=episodes,
-                overrides=dict(r.get("overrides") or {}),
-                methods=tuple(r["methods"]) if "methods" in r else None,
-                eval_states=r.get("eval_states"),
-                surface=dict(r.get("surface") or {}),
-                episode_s=float(episode_s) if episode_s is not None else None,
+                episodes=r.get(t, "episodes", int, where, check=_at_least_1),
+                overrides=r.overrides(t.get("overrides", {}), f"{where}overrides"),
+                methods=r.get(t, "methods", tuple[str, ...], where),
+                eval_states=r.get(t, "eval_states", int, where, check=_eval_size),
+                surface=r.table(t.get("surface", {}), f"{where}surface"),
+                episode_s=r.get(t, "episode_s", float, where, check=_positive),
             )
         )
     if not robots:
         raise SuiteError(f"{source}: a suite needs at least one [[robot]] block")
-    seeds = tuple(int(s) for s in data.get("seeds", [0]))
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise SuiteError(f"{source}: seeds must be a non-empty list of distinct integers")
-    eval_states = int(data.get("eval_states", 1000))
-    if eval_states < 1:
-        raise SuiteError(f"{source}: eval_states must be >= 1")
+    tasks = [e.task for e in robots]
+    for task in tasks:
+        if tasks.count(task) > 1:
+            raise r.fail("[[robot]] task", task, "two robot blocks name the same task")
     return Suite(
-        name=str(data.get("name") or Path(source).stem),
-        description=str(data.get("description", "")),
+        name=r.get(data, "name", str, "", None) or Path(source).stem,
+        description=r.get(data, "description", str, "", ""),
         robots=robots,
         groups=groups,
         variants=variants,
-        seeds=seeds,
-        eval_states=eval_states,
-        checkpoint_every_s=float(data.get("checkpoint_every_s", 60.0)),
-        workers=data.get("workers"),
+        seeds=r.get(data, "seeds", tuple[int, ...], "", (0,), _seeds),
+        eval_states=r.get(data, "eval_states", int, "", 1000, _eval_size),
+        checkpoint_every_s=r.get(data, "checkpoint_every_s", float, "", 60.0, _positive),
+        workers=r.get(data, "workers", int, "", None, _at_least_1),
         source=source,
         text=text,
     )
@@ -431,17 +550,12 @@ def method_supports(method: str, task: Any) -> str | None:
 
 
 def variant_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
-    """A variant's TOML table as ``train_run`` overrides (``paper_literal`` expanded)."""
-    from rpcl.config import PAPER_LITERAL
+    """A variant's (or robot's) override table as ``train_run`` overrides: ``paper_literal``
+    expanded (:func:`rpcl.config.expand_switches`), lists as tuples."""
+    from rpcl.config import expand_switches
 
-    out: dict[str, Any] = {}
-    for key, value in overrides.items():
-        if key == "paper_literal":
-            if value:
-                out.update(PAPER_LITERAL)
-            continue
-        out[key] = tuple(value) if isinstance(value, list) else value
-    return out
+    out = expand_switches(overrides)
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in out.items()}
 
 
 def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
@@ -449,44 +563,22 @@ def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def expand(suite: Suite) -> Expansion:
-    """The suite's cells on this installation; skipped robots/methods are noted.
+    """The suite's cells on this installation; methods that do not apply are noted.
 
     Configurations are resolved (and validated) here, before any work starts, so that a
     misspelt hyper-parameter fails the suite at once rather than one cell at a time.
     """
-    from robots import load_task
     from rpcl.train import build_config
 
     notes: list[str] = []
     cells: list[Cell] = []
-    registered = _registered_tasks()
+    tasks = resolve_names(suite)
     methods_known = available_methods()
-    for m in suite.learning_methods:
-        if m not in methods_known:
-            notes.append(
-                f"method {m!r} is not available in rpcl.train (known: {methods_known}); skipped"
-            )
     for entry in suite.robots:
-        if entry.task not in registered:
-            notes.append(
-                f"robot {entry.task!r} is not registered on this installation "
-                f"(registered: {', '.join(registered)}); skipped"
-            )
-            continue
-        try:
-            task = load_task(entry.task)
-        except Exception as exc:
-            notes.append(f"robot {entry.task!r} cannot be built ({exc}); skipped")
-            continue
+        task = tasks[entry.task]
         n_eval = int(entry.eval_states or suite.eval_states)
         drivable = _drivable_demonstrators(task)
         for demo in entry.demonstrators:
-            if demo not in drivable:
-                notes.append(
-                    f"{entry.task}: demonstrator {demo!r} does not drive this task "
-                    f"(available: {drivable}); skipped"
-                )
-                continue
             cells.append(
                 Cell(
                     robot=task.task_id,
@@ -521,23 +613,26 @@ def expand(suite: Suite) -> Expansion:
                 seeds = group.seeds or suite.seeds
                 budget = group.budget(task.task_id, entry.episodes)
                 for variant in group.variants:
-                    overrides = {**entry.overrides, **variant_overrides(suite.variants[variant])}
+                    overrides = {
+                        **variant_overrides(entry.overrides),
+                        **variant_overrides(suite.variants[variant]),
+                    }
                     if isinstance(budget, int):
                         overrides["episodes"] = budget
                     try:
                         config = build_config(task, method, overrides)
-                    except Exception as exc:
+                    except RobotError as exc:
                         raise SuiteError(
-                            f"{entry.task} {method} [{variant}]: bad configuration: {exc}"
-                        ) from exc
+                            f"{suite.source}: [[robot]] {entry.task}, method {method}, variant "
+                            f"{variant}: bad configuration: {exc}"
+                        ) from None
                     needs_demo = config.reward_source == "learned" and config.rho > 0
                     if needs_demo and learn_from is None:
-                        notes.append(
-                            f"{entry.task}: {method} [{variant}] needs a demonstrator "
-                            f"(suite names {entry.demonstrator!r}, available {drivable}); "
-                            "skipped"
+                        raise SuiteError(
+                            f"{suite.source}: [[robot]] {entry.task}: demonstrator = "
+                            f"(missing): {method} [{variant}] learns from demonstrations; name "
+                            f"one of {', '.join(drivable) or 'none'}"
                         )
-                        continue
                     cfg = _jsonable(config.as_dict())
                     ident = (method, json.dumps(cfg, sort_keys=True))
                     if ident in seen:
@@ -565,7 +660,77 @@ def expand(suite: Suite) -> Expansion:
                                 checkpoint_every_s=suite.checkpoint_every_s,
                             )
                         )
+    if not cells:
+        raise SuiteError(
+            f"{suite.source}: the suite has no cell to run"
+            + (f" ({'; '.join(notes)})" if notes else "")
+        )
     return Expansion(cells=cells, notes=notes)
+
+
+def resolve_names(suite: Suite) -> dict[str, Any]:
+    """Check that every robot, method, demonstrator and group robot the suite names exists
+    on this installation; return the built tasks by id.
+
+    Raises
+    ------
+    SuiteError
+        The first unknown name, with the known ones.
+    """
+    from controllers import demonstrator_classes
+    from robots import load_task
+
+    src = suite.source
+    registered = _registered_tasks()
+    known_methods = available_methods()
+    known_demos = sorted(demonstrator_classes())
+    tasks: dict[str, Any] = {}
+    for i, entry in enumerate(suite.robots):
+        where = f"[[robot]] #{i + 1}"
+        if entry.task not in registered:
+            raise SuiteError(
+                f"{src}: {where}: task = {json.dumps(entry.task)}: unknown robot; registered: "
+                f"{', '.join(registered)}"
+            )
+        try:
+            tasks[entry.task] = task = load_task(entry.task)
+        except RobotError as exc:
+            raise SuiteError(f"{src}: {where}: task = {json.dumps(entry.task)}: {exc}") from None
+        drivable = _drivable_demonstrators(task)
+        for demo in entry.demonstrators:
+            if demo not in known_demos:
+                raise SuiteError(
+                    f"{src}: {where} ({entry.task}): demonstrator {json.dumps(demo)}: unknown "
+                    f"demonstrator; registered: {', '.join(known_demos)}"
+                )
+            if demo not in drivable:
+                raise SuiteError(
+                    f"{src}: {where} ({entry.task}): demonstrator {json.dumps(demo)} does not "
+                    f"drive this task; it is driven by: {', '.join(drivable) or 'none'}"
+                )
+        for m in entry.methods or ():
+            if m not in known_methods:
+                raise SuiteError(
+                    f"{src}: {where} ({entry.task}): methods: {json.dumps(m)}: unknown method; "
+                    f"known: {', '.join(known_methods)}"
+                )
+    for i, group in enumerate(suite.groups):
+        where = f"[[group]] #{i + 1}"
+        for m in group.methods:
+            if m not in known_methods:
+                raise SuiteError(
+                    f"{src}: {where}: methods: {json.dumps(m)}: unknown method; known: "
+                    f"{', '.join(known_methods)}"
+                )
+        robots = [*(group.robots or ()), *(group.episodes if isinstance(group.episodes, dict)
+                                            else ())]  # fmt: skip
+        for r in robots:
+            if r not in tasks:
+                raise SuiteError(
+                    f"{src}: {where}: robot {json.dumps(r)} has no [[robot]] block; the suite's "
+                    f"robots: {', '.join(tasks)}"
+                )
+    return tasks
 
 
 def _drivable_demonstrators(task: Any) -> list[str]:

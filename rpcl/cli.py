@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import inspect
 import json
 import os
 import sys
@@ -45,26 +44,6 @@ class CommandUnavailableError(RuntimeError):
 
 
 # -- helpers ------------------------------------------------------------------------------
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: JSON (``3``, ``0.1``, ``true``, ``[1, 2]``, ``"s"``), else the string."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def parse_overrides(items: Sequence[str] | None) -> dict[str, Any]:
-    """``["a=1", "b.c=[1,2]"]`` -> ``{"a": 1, "b.c": [1, 2]}``; a malformed item raises."""
-    out: dict[str, Any] = {}
-    for item in items or ():
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        out[key] = parse_value(value)
-    return out
-
-
 def _positive_int(text: str) -> int:
     try:
         n = int(text)
@@ -194,20 +173,30 @@ def _write_text(path: Path, text: str) -> None:
 
 
 # -- policies -----------------------------------------------------------------------------
-def load_named_demonstrator(name: str, task: Task, params: dict[str, Any]) -> Any:
-    """Build demonstrator ``name`` for ``task`` with ``params``; bad names/params raise."""
-    from controllers import demonstrator_classes, load_demonstrator
+def demonstrator_params(name: str, pairs: Sequence[str] | None) -> dict[str, Any]:
+    """``--set key=value`` strings as parameters of demonstrator ``name``, typed by its
+    constructor's annotations (:mod:`rpcl.schema`'s grammar); unknown keys raise."""
+    if not pairs:
+        return {}
+    from controllers import demonstrator_classes
+    from rpcl.schema import parse_assignments, signature_types
 
-    classes = demonstrator_classes() if params else {}  # loading all is slow: only if needed
-    if name in classes:
-        try:
-            inspect.signature(classes[name]).bind(task, **params)
-        except TypeError as exc:
-            raise ValueError(f"--set for demonstrator {name!r}: {exc}") from None
-    return load_demonstrator(name, task, **params)
+    cls = demonstrator_classes().get(name)
+    if cls is None:  # load_demonstrator names the known ones
+        return {}
+    types = signature_types(cls.__init__, exclude=("task",))
+    return parse_assignments(pairs, types, f"parameter of demonstrator {name!r}")
 
 
-def resolve_policy(spec: str, task: Task, params: dict[str, Any]) -> tuple[Any, str, dict]:
+def load_named_demonstrator(name: str, task: Task, pairs: Sequence[str] | None) -> Any:
+    """Build demonstrator ``name`` for ``task`` with ``--set`` parameters; bad names,
+    parameters or values raise."""
+    from controllers import load_demonstrator
+
+    return load_demonstrator(name, task, **demonstrator_params(name, pairs))
+
+
+def resolve_policy(spec: str, task: Task, pairs: Sequence[str] | None) -> tuple[Any, str, dict]:
     """``--policy``: a registered demonstrator name, or a checkpoint (an existing path).
 
     Returns
@@ -223,7 +212,7 @@ def resolve_policy(spec: str, task: Task, params: dict[str, Any]) -> tuple[Any, 
     path = Path(spec)
     is_name = spec in names and "/" not in spec and "\\" not in spec
     if not is_name and path.exists():
-        if params:
+        if pairs:
             raise ValueError("--set applies to demonstrators, not to a checkpoint")
         load_policy = _import_attr("rpcl.checkpoint", "load_policy", "eval --policy CHECKPOINT")
         policy = load_policy(path, task)
@@ -234,7 +223,7 @@ def resolve_policy(spec: str, task: Task, params: dict[str, Any]) -> tuple[Any, 
             f"unknown policy {spec!r} for {task.task_id}: not a registered demonstrator "
             f"(available: {known}) and no checkpoint file or directory of that name"
         )
-    policy = load_named_demonstrator(spec, task, params)
+    policy = load_named_demonstrator(spec, task, pairs)
     return policy, spec, policy.params()
 
 
@@ -244,11 +233,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from rpcl.evaluation import evaluate
 
     task = load_task(args.robot)
-    params = parse_overrides(args.set)
     out = _check_output_file(args.json, "--json") if args.json else None
     n = args.episodes
     task.evaluation_states(n)  # validates n against the set's size before any work
-    policy, name, used = resolve_policy(args.policy, task, params)
+    policy, name, used = resolve_policy(args.policy, task, args.set)
     result = evaluate(task, policy, n, policy_name=name)
     result.extra.update(
         {
@@ -294,8 +282,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     task = load_task(args.robot)
     out = _check_output_file(args.out, "--out")
-    params = parse_overrides(args.set)
-    demonstrator = load_named_demonstrator(args.demonstrator, task, params)
+    demonstrator = load_named_demonstrator(args.demonstrator, task, args.set)
     states = training_initial_states(task, args.episodes, args.seed)
     demos = record_demonstrations(
         task,
@@ -318,8 +305,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 # -- rpcl train / bench: implemented elsewhere --------------------------------------------
 def cmd_train(args: argparse.Namespace) -> int:
-    """``rpcl train``: handed to ``rpcl.train.cli_train(args)``."""
-    args.overrides = parse_overrides(args.set)
+    """``rpcl train``: handed to ``rpcl.train.cli_train(args)`` (which types ``--set``)."""
     load_task(args.robot)  # unknown robots fail here, before the learner is imported
     return _exit_code(_import_attr("rpcl.train", "cli_train", "train")(args))
 

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 from robots import RobotError
+from rpcl.schema import SchemaError, check_value, dataclass_types, parse_assignments
 
 
 class ConfigError(RobotError):
@@ -181,6 +182,8 @@ def validate(c: RPCLConfig) -> None:
     if not 0.0 <= c.demo_epsilon <= 1.0:
         bad("demo_epsilon", "a probability must be in [0, 1]")
     for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
+        if not getattr(c, name):
+            bad(name, "at least one hidden layer (an empty list would train a linear network)")
         if any(int(h) < 1 for h in getattr(c, name)):
             bad(name, "layer sizes must be positive")
     if c.reward_step_scale == "horizon" and max(*c.gammas, c.gamma) >= 1.0:
@@ -240,48 +243,73 @@ def default_config(robot: str, **overrides: Any) -> RPCLConfig:
     return make_config(values)
 
 
+PAPER_LITERAL_KEY = "paper_literal"  # a switch of --set and suites: true sets PAPER_LITERAL
+
+
+def config_types(switches: bool = False) -> dict[str, Any]:
+    """The type of every hyper-parameter: the fields of :class:`RPCLConfig`.
+
+    Parameters
+    ----------
+    switches
+        Also ``paper_literal`` (a bool that expands to :data:`PAPER_LITERAL`).
+    """
+    out = dataclass_types(RPCLConfig, exclude=("extra",))
+    if switches:
+        out[PAPER_LITERAL_KEY] = bool
+    return out
+
+
+def expand_switches(values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` with ``paper_literal`` replaced: ``true`` by :data:`PAPER_LITERAL` (keys
+    given beside it win), ``false`` by nothing. The one place the switch is read."""
+    values = dict(values)
+    if PAPER_LITERAL_KEY not in values:
+        return values
+    literal = values.pop(PAPER_LITERAL_KEY)
+    if not isinstance(literal, bool):
+        raise ConfigError(f"{PAPER_LITERAL_KEY}={literal!r}: expected true or false")
+    return {**PAPER_LITERAL, **values} if literal else values
+
+
+def check_config_values(values: dict[str, Any]) -> dict[str, Any]:
+    """Every key a hyper-parameter and every value of its field's type (strict: no string
+    or float becomes an int, numbers finite); lists become tuples. Ranges are
+    :func:`validate`'s."""
+    types = config_types()
+    out = {}
+    for key, value in values.items():
+        if key not in types:
+            raise ConfigError(f"unknown hyper-parameter {key!r}; known: {', '.join(sorted(types))}")
+        try:
+            out[key] = check_value(value, types[key])
+        except SchemaError as exc:
+            raise ConfigError(f"hyper-parameter {key}={value!r}: {exc}") from None
+    return out
+
+
 def make_config(values: dict[str, Any]) -> RPCLConfig:
-    known = {f.name for f in fields(RPCLConfig)} - {"extra"}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ConfigError(f"unknown hyper-parameter(s) {unknown}; known: {sorted(known)}")
-    return RPCLConfig(**values)
+    """An :class:`RPCLConfig` from ``{field: value}``, types and ranges checked.
+
+    Raises
+    ------
+    ConfigError
+        An unknown key, a value of the wrong type or out of range (the first, by name).
+    """
+    return RPCLConfig(**check_config_values(values))
 
 
 def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
-    """Parse ``key=value`` strings (``--set``) into typed values, e.g. ``gammas=0.9,0.995``."""
-    types = {f.name: f.type for f in fields(RPCLConfig)}
-    out: dict[str, Any] = {}
-    for pair in pairs or []:
-        key, sep, raw = pair.partition("=")
-        key = key.strip()
-        if not sep:
-            raise ConfigError(f"--set expects key=value, got {pair!r}")
-        if key == "paper_literal":
-            if raw.strip().lower() in ("1", "true", "yes"):
-                out.update(PAPER_LITERAL)
-            continue
-        if key not in types or key == "extra":
-            raise ConfigError(f"unknown hyper-parameter {key!r}; known: {sorted(types)}")
-        kind = str(types[key])
-        try:
-            if kind.startswith("tuple"):
-                parts = [p for p in raw.replace("[", "").replace("]", "").split(",") if p]
-                cast = float if "float" in kind else int
-                out[key] = tuple(cast(p) for p in parts)
-            elif kind == "bool":
-                if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError(raw)
-                out[key] = raw.lower() in ("true", "1", "yes")
-            elif kind == "int":
-                out[key] = int(raw)
-            elif kind == "float":
-                out[key] = float(raw)
-            elif kind == "float | None":
-                none = raw.strip().lower() in ("none", "null", "off", "")
-                out[key] = None if none else float(raw)
-            else:
-                out[key] = raw
-        except ValueError as exc:
-            raise ConfigError(f"hyper-parameter {key}: cannot read {raw!r} as {kind}") from exc
-    return out
+    """Parse ``--set key=value`` strings into typed hyper-parameters (:mod:`rpcl.schema`'s
+    grammar: ``gammas=0.9,0.995``, ``stop=utility``, ``paper_literal=true``).
+
+    Raises
+    ------
+    ConfigError
+        A malformed item, an unknown key, a value of the wrong type.
+    """
+    try:
+        values = parse_assignments(pairs, config_types(switches=True), "hyper-parameter")
+    except SchemaError as exc:
+        raise ConfigError(str(exc)) from None
+    return expand_switches(values)

@@ -45,12 +45,19 @@ FORMAT_VERSION = 1
 
 __all__ = [
     "FORMAT_VERSION",
+    "DemonstrationError",
     "DemonstrationSet",
+    "demonstration_provenance",
     "load_demonstrations",
     "overlaps_evaluation_set",
     "record_demonstrations",
     "training_initial_states",
 ]
+
+
+class DemonstrationError(RobotError):
+    """A demonstration file is missing, malformed, or not the one expected. One line
+    naming the file and what is wrong."""
 
 
 def _package_version(name: str) -> str | None:
@@ -265,43 +272,158 @@ class DemonstrationSet:
 
     @classmethod
     def load(cls, path: str | Path) -> DemonstrationSet:
-        """Read a set written by :meth:`save` (no metadata checks: see
-        :func:`load_demonstrations`)."""
+        """Read a set written by :meth:`save`, checked structurally (the caller's
+        expectations are :func:`load_demonstrations`'s).
+
+        Raises
+        ------
+        DemonstrationError
+            Not an ``.npz`` of this layout, metadata missing or of the wrong type, offsets
+            that do not cut the arrays into episodes, non-finite states, initial states
+            that do not match their recorded hash; one line naming the file.
+        """
         path = Path(path)
         if not path.is_file():
-            raise RobotError(f"demonstration file not found: {path}")
+            raise DemonstrationError(f"demonstration file not found: {path}")
         try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        except Exception as exc:
-            raise RobotError(f"{path} is not a demonstration file: {exc}") from exc
+        except Exception as exc:  # not a zip, truncated, a pickle, a plain .npy
+            text = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise DemonstrationError(f"{path} is not a demonstration file: {text}") from None
+        try:
+            return cls._from_arrays(data, path)
+        except DemonstrationError:
+            raise
+        except RobotError as exc:
+            raise DemonstrationError(f"{path}: {exc}") from None
+
+    @classmethod
+    def _from_arrays(cls, data: dict[str, np.ndarray], path: Path) -> DemonstrationSet:
+        def bad(what: str) -> DemonstrationError:
+            return DemonstrationError(f"{path}: {what}")
+
         missing = {"initial_states", "states", "state_offsets", "metadata"} - set(data)
         if missing:
-            raise RobotError(f"{path} is not a demonstration file (lacks {sorted(missing)})")
-        meta = json.loads(str(data["metadata"]))
+            raise bad(f"not a demonstration file (lacks {sorted(missing)})")
+        raw = data["metadata"]
+        if raw.shape != () or raw.dtype.kind != "U":
+            raise bad("metadata is not a JSON string")
+        try:
+            meta = json.loads(str(raw))
+        except (json.JSONDecodeError, RecursionError):
+            raise bad("metadata is not valid JSON") from None
+        if not isinstance(meta, dict):
+            raise bad("metadata is not a JSON object")
         if meta.get("format_version") != FORMAT_VERSION:
-            raise RobotError(
-                f"{path}: demonstration format_version {meta.get('format_version')!r}, "
-                f"this package reads {FORMAT_VERSION}"
+            raise bad(
+                f"demonstration format_version {meta.get('format_version')!r}, this package "
+                f"reads {FORMAT_VERSION}"
             )
-        so = data["state_offsets"]
-        trajectories = [data["states"][so[i] : so[i + 1]] for i in range(len(so) - 1)]
+        for key, kind in _META_TYPES.items():
+            if key not in meta:
+                raise bad(f"metadata has no {key!r} (provenance: {', '.join(_META_TYPES)})")
+            if not isinstance(meta[key], kind) or isinstance(meta[key], bool) != (kind is bool):
+                raise bad(f"metadata {key}={meta[key]!r} is not a {kind.__name__}")
+        robot, _ = split_task_id(meta["task"])
+        if robot != meta["robot"]:
+            raise bad(f"metadata robot {meta['robot']!r} is not the robot of task {meta['task']!r}")
+        s0 = _float_array(data["initial_states"], 2, "initial_states", bad)
+        states = _float_array(data["states"], 2, "states", bad)
+        n = len(s0)
+        if n != meta["n_episodes"]:
+            raise bad(f"{n} initial states, metadata says n_episodes={meta['n_episodes']}")
+        if states.shape[1] != s0.shape[1]:
+            raise bad(f"states have {states.shape[1]} components, initial states {s0.shape[1]}")
+        so = _offsets(data["state_offsets"], n, len(states), "state_offsets", bad, min_len=1)
+        trajectories = [states[so[i] : so[i + 1]] for i in range(n)]
         actions = None
-        if "actions" in data:
-            ao = data["action_offsets"]
-            actions = [data["actions"][ao[i] : ao[i + 1]] for i in range(len(ao) - 1)]
+        if meta["has_actions"]:
+            if "actions" not in data or "action_offsets" not in data:
+                raise bad("metadata says has_actions but actions/action_offsets are missing")
+            acts = data["actions"]
+            if acts.dtype.kind not in "biuf" or acts.ndim < 1:
+                raise bad(f"actions of dtype {acts.dtype} and shape {acts.shape}")
+            ao = _offsets(data["action_offsets"], n, len(acts), "action_offsets", bad)
+            actions = [acts[ao[i] : ao[i + 1]] for i in range(n)]
+        terminated = data.get("terminated")
+        if terminated is not None and (terminated.dtype != bool or terminated.shape != (n,)):
+            raise bad(
+                f"terminated must be {n} booleans, found {terminated.dtype} {terminated.shape}"
+            )
         core = {"robot", "task", "demonstrator", "params"}
-        return cls(
+        demos = cls(
             task=meta["task"],
             robot=meta["robot"],
             demonstrator=meta["demonstrator"],
             params=meta["params"],
-            initial_states=data["initial_states"],
+            initial_states=s0,
             trajectories=trajectories,
             actions=actions,
-            terminated=data.get("terminated"),
+            terminated=terminated,
             metadata={k: v for k, v in meta.items() if k not in core},
         )
+        if meta["initial_states"] != demos.initial_states_hash:
+            raise bad("initial states do not match their recorded hash (corrupt)")
+        return demos
+
+
+# What every demonstration file's metadata holds, with its JSON type (its provenance).
+_META_TYPES: dict[str, type] = {
+    "robot": str,
+    "task": str,
+    "demonstrator": str,
+    "params": dict,
+    "initial_states": str,
+    "n_episodes": int,
+    "has_actions": bool,
+}
+
+
+def _float_array(a: np.ndarray, ndim: int, name: str, bad: Any) -> np.ndarray:
+    if a.dtype.kind not in "iuf" or a.ndim != ndim or 0 in a.shape[1:]:
+        raise bad(f"{name} must be a {ndim}-D array of numbers, found {a.dtype} {a.shape}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        raise bad(f"{name} hold NaN or inf")
+    return a
+
+
+def _offsets(
+    a: np.ndarray, n: int, total: int, name: str, bad: Any, min_len: int = 0
+) -> np.ndarray:
+    """Episode offsets: ``n + 1`` integers from 0 to ``total``, each step at least
+    ``min_len``."""
+    if a.dtype.kind not in "iu" or a.shape != (n + 1,):
+        raise bad(f"{name} must be {n + 1} integers, found {a.dtype} {a.shape}")
+    a = a.astype(np.int64)
+    if a[0] != 0 or a[-1] != total or (np.diff(a) < min_len).any():
+        raise bad(
+            f"{name} do not cut {total} rows into {n} episodes (from 0, increasing, "
+            f"ending at {total}): {a[:4].tolist()}{'...' if n > 3 else ''}"
+        )
+    return a
+
+
+def demonstration_provenance(path: str | Path, task: Task) -> dict[str, Any]:
+    """What a run records of the demonstration file it learns from (checked on load).
+
+    Returns
+    -------
+    dict
+        ``file``, ``task``, ``demonstrator``, ``params``, ``initial_states`` (hash),
+        ``n_episodes``, ``seed``.
+    """
+    demos = load_demonstrations(path, task=task)
+    return {
+        "file": str(path),
+        "task": demos.task,
+        "demonstrator": demos.demonstrator,
+        "params": demos.params,
+        "initial_states": demos.initial_states_hash,
+        "n_episodes": len(demos),
+        "seed": demos.metadata.get("seed"),
+    }
 
 
 def record_demonstrations(
@@ -414,8 +536,8 @@ def load_demonstrations(
     """
     demos = DemonstrationSet.load(path)
 
-    def mismatch(field_name: str, found: Any, expected: Any) -> RobotError:
-        return RobotError(
+    def mismatch(field_name: str, found: Any, expected: Any) -> DemonstrationError:
+        return DemonstrationError(
             f"{path}: demonstration {field_name} mismatch: the file holds {found!r}, "
             f"expected {expected!r}"
         )
@@ -437,6 +559,13 @@ def load_demonstrations(
         raise mismatch("params", demos.params, _normalise(params))
     if initial_states is not None and demos.initial_states_hash != initial_states:
         raise mismatch("initial_states", demos.initial_states_hash, initial_states)
-    if demos.metadata.get("initial_states") not in (None, demos.initial_states_hash):
-        raise RobotError(f"{path}: initial states do not match their recorded hash (corrupt)")
+    if (
+        task is not None
+        and not isinstance(task, str)
+        and overlaps_evaluation_set(task, demos.initial_states)
+    ):
+        raise DemonstrationError(
+            f"{path}: its initial states include states of the fixed evaluation set; "
+            "demonstrations must come from task.training_rng(seed)"
+        )
     return demos

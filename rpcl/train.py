@@ -19,8 +19,15 @@ import torch
 
 from robots import RobotError, Task, load_task
 from rpcl import baselines
-from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, save_snapshot
-from rpcl.config import RPCLConfig, default_config
+from rpcl.checkpoint import (
+    CHECKPOINT_NAME,
+    CheckpointError,
+    load_checkpoint,
+    save_checkpoint,
+    save_snapshot,
+)
+from rpcl.config import ConfigError, RPCLConfig, default_config
+from rpcl.demonstrations import demonstration_provenance
 from rpcl.diagnostics import (
     PROBE_SIZE,
     probe_initial_states,
@@ -128,9 +135,16 @@ def train_run(
     the stability analysis: final vs best policy) and ``summary.json``.
     A directory with a checkpoint of the same configuration resumes.
     """
+    # Everything that can refuse the run does so before ``out`` is touched: a command that
+    # fails before training leaves it exactly as it was.
     task = load_task(robot)
     overrides = dict(overrides or {})
     if episodes is not None:
+        if "episodes" in overrides:
+            raise ConfigError(
+                f"E is given twice (--episodes {episodes} and --set "
+                f"episodes={overrides['episodes']}); give one"
+            )
         overrides["episodes"] = episodes
     settings = None
     if method in BASELINES:
@@ -138,7 +152,8 @@ def train_run(
     else:
         config = build_config(task, method, overrides)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise RobotError(f"--out {out} is a file, not a run directory")
     meta = {
         "robot": task.task_id,
         "method": method,
@@ -148,6 +163,9 @@ def train_run(
     }
     if settings is not None:
         meta["baseline"] = settings.as_dict()
+        if settings.demo_file:  # the recorded demonstrations: their provenance, checked
+            meta["demonstrations"] = demonstration_provenance(settings.demo_file, task)
+            meta["demonstrator"] = demonstrator or meta["demonstrations"]["demonstrator"]
         make = (
             (lambda: make_demonstrator(task, demonstrator, config, seed)) if demonstrator else None
         )
@@ -159,8 +177,21 @@ def train_run(
         saved = load_checkpoint(ckpt_path)
         if not _same_run(saved.get("meta", {}), json.loads(json.dumps(meta))):
             raise RobotError(f"{out} holds a run with another configuration; use a new --out")
-        learner.load_state_dict(saved["learner"])
-    (out / "config.json").write_text(json.dumps(meta, indent=1))
+        try:
+            learner.load_state_dict(saved["learner"])
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+            raise CheckpointError(
+                f"{ckpt_path}: cannot resume from it ({type(exc).__name__}: "
+                f"{' '.join(str(exc).split())[:200]})"
+            ) from None
+        if learner.episode > config.episodes:
+            raise RobotError(
+                f"{out} holds a run already trained for {learner.episode} episodes, more than "
+                f"E = {config.episodes}: give at least {learner.episode} to continue it, or "
+                "use a new --out"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / "config.json", meta)
 
     curve_path = out / "curve.csv"
     _truncate_curve(curve_path, learner.episode)
@@ -220,10 +251,15 @@ def train_run(
     summary = {**meta, **result, "wall_time_s": round(time.perf_counter() - start, 2)}
     if isinstance(learner, RPCL) and config.reward_source != "env":
         summary["reward_diagnostics"] = final_reward_diagnostics(learner, demonstrator)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    tmp.replace(out / "summary.json")
+    _write_json(out / "summary.json", summary)
     return summary
+
+
+def _write_json(path: Path, value: dict[str, Any]) -> None:
+    """Write ``value`` as JSON atomically (never a half-written file)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=1))
+    tmp.replace(path)
 
 
 def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[str, Any]:
@@ -293,6 +329,10 @@ def _progress(total: int, initial: int, enabled: bool, desc: str):
 def cli_train(args: Any) -> int:
     """Entry of ``rpcl train`` (arguments parsed by ``rpcl.cli``)."""
     overrides = baselines.parse_overrides(args.method, getattr(args, "set", None))
+    if args.method not in available_methods():  # before anything is built
+        raise RobotError(
+            f"unknown method {args.method!r}; choose one of {', '.join(available_methods())}"
+        )
     out = args.out or f"runs/{args.robot}-{args.method}-s{args.seed}"
     summary = train_run(
         args.robot,

@@ -1,4 +1,5 @@
-"""Benchmark suites: TOML parsing, cell expansion, skips with notes, hashes, presets."""
+"""Benchmark suites: TOML parsing, cell expansion, skips with notes, hashes, presets (the
+refusals of bad suites: test_input_validation.py)."""
 
 from __future__ import annotations
 
@@ -31,26 +32,18 @@ methods = ["rpcl", "ac-env"]
 methods = ["rpcl"]
 variants = ["gamma-0.9", "gamma-0.9-0.995", "literal"]
 
-[[group]]
-methods = ["no-such-method"]
-
 [[robot]]
 task = "cartpole"
 demonstrator = "lqr-paper"
-demonstrators = ["lqr", "energy"]
+demonstrators = ["lqr"]
 episodes = 7
-
-[[robot]]
-task = "robot-not-installed"
-demonstrator = "x"
-episodes = 3
 """
 
 
 def test_parse_and_expand_cells():
     suite = parse_suite(SUITE)
     assert suite.seeds == (0, 1)
-    assert suite.robots[0].demonstrators == ("lqr-paper", "lqr", "energy")
+    assert suite.robots[0].demonstrators == ("lqr-paper", "lqr")
     exp = expand(suite)
     cells = {(c.robot, c.method, c.variant, c.seed): c for c in exp.cells}
     demos = [c for c in exp.cells if c.kind == "demonstrator"]
@@ -69,10 +62,7 @@ def test_parse_and_expand_cells():
     assert cells[("cartpole", "rpcl", "gamma-0.9", 0)].config["gammas"] == [0.9]
     literal = cells[("cartpole", "rpcl", "literal", 0)].config
     assert literal["reward_scale"] == "none" and literal["inventory"] == "returns"
-    notes = "\n".join(exp.notes)
-    assert "robot-not-installed" in notes and "not registered" in notes
-    assert "no-such-method" in notes
-    assert "'energy' does not drive" in notes
+    assert exp.notes == []
     assert len({c.cell_id for c in exp.cells}) == len(exp.cells)
 
 

@@ -13,7 +13,6 @@ import pytest
 
 from controllers import load_demonstrator
 from robots import RobotError, load_task
-from rpcl.cli import parse_overrides
 from rpcl.evaluation import evaluate
 
 DESIGN_FIELDS = {
@@ -62,19 +61,6 @@ def test_eval_demonstrator_parameters(run_cli, tmp_path):
     record = json.loads(path.read_text())
     assert record["robot"] == "cartpole-continuous"
     assert record["policy_params"]["R"] == 5.0 and record["policy_params"]["Q"] == [1, 10, 1, 1]
-
-
-def test_parse_overrides():
-    assert parse_overrides(["a=1", "b=0.5", "c=true", "d=[1,2]", "e=adam", "f="]) == {
-        "a": 1,
-        "b": 0.5,
-        "c": True,
-        "d": [1, 2],
-        "e": "adam",
-        "f": "",
-    }
-    with pytest.raises(ValueError, match="key=value"):
-        parse_overrides(["=3"])
 
 
 class ConstantPolicy:
@@ -138,8 +124,7 @@ def test_train_is_handed_to_rpcl_train(run_cli, monkeypatch):
     assert (args.robot, args.demonstrator, args.method, args.seed) == ("cartpole", "lqr-paper",
                                                                        "rpcl", 3)  # fmt: skip
     assert (args.episodes, args.out) == (50, "runs/x")
-    assert args.set == ["reward_lr=0.05", "gammas=[0.9,0.99]"]
-    assert args.overrides == {"reward_lr": 0.05, "gammas": [0.9, 0.99]}
+    assert args.set == ["reward_lr=0.05", "gammas=[0.9,0.99]"]  # typed by rpcl.train
     rc, _, _ = run_cli("train", "mountaincar", "--method", "bc", "--demonstrator", "energy")
     assert rc == 0 and calls[-1].method == "bc"
 

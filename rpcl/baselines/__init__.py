@@ -35,8 +35,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from robots import RobotError, Task
-from rpcl.config import ConfigError, RPCLConfig, default_config
-from rpcl.config import parse_overrides as parse_rpcl_overrides
+from rpcl.config import ConfigError, RPCLConfig, config_types, default_config, expand_switches
 from rpcl.demonstrations import (
     DemonstrationSet,
     load_demonstrations,
@@ -44,6 +43,7 @@ from rpcl.demonstrations import (
     training_initial_states,
 )
 from rpcl.evaluation import Policy
+from rpcl.schema import SchemaError, check_value, dataclass_types, parse_assignments
 
 __all__ = [
     "BASELINES",
@@ -149,32 +149,42 @@ def baseline_config(
         config = default_config(task.name, **{**RPCL_DEFAULTS.get(method, {}), **rest})
     except ConfigError as exc:
         raise _with_own_names(exc, method) from None
-    try:
-        settings = settings_class(method)(**mine)
-    except TypeError as exc:  # a JSON value of the wrong kind, e.g. a list for an int
-        raise ConfigError(f"{method} settings: {exc}") from exc
+    types = setting_types(method)
+    typed = {}
+    for key, value in mine.items():
+        try:
+            typed[key] = check_value(value, types[key])
+        except SchemaError as exc:
+            raise ConfigError(f"{method} setting {key}={value!r}: {exc}") from None
+    settings = settings_class(method)(**typed)
     return config, settings
 
 
-def parse_overrides(method: str, pairs: list[str] | None) -> dict[str, Any]:
-    """``--set key=value`` strings for ``method``: its own settings typed by their field
-    types, every other key by :func:`rpcl.config.parse_overrides` (which rejects unknowns)."""
+def setting_types(method: str) -> dict[str, Any]:
+    """``{name: type}`` of the settings ``method`` adds to :class:`RPCLConfig` (none for
+    the actor-critic methods)."""
     if method not in BASELINES:
-        return parse_rpcl_overrides(pairs)
-    types = {f.name: str(f.type) for f in fields(settings_class(method))}
-    mine: dict[str, Any] = {}
-    rest: list[str] = []
-    for pair in pairs or []:
-        key, sep, raw = pair.partition("=")
-        key = key.strip()
-        if not sep or key not in types:
-            rest.append(pair)
-            continue
-        mine[key] = _parse_value(key, raw.strip(), types[key])
+        return {}
+    return dataclass_types(settings_class(method))
+
+
+def parse_overrides(method: str, pairs: list[str] | None) -> dict[str, Any]:
+    """``--set key=value`` strings for ``method``: its own settings and every hyper-parameter
+    of :class:`RPCLConfig`, typed by their fields (one grammar, :mod:`rpcl.schema`).
+
+    Raises
+    ------
+    ConfigError
+        A malformed item, an unknown key (the message lists both kinds of names), a value
+        of the wrong type.
+    """
+    types = {**config_types(switches=True), **setting_types(method)}
+    what = "hyper-parameter" if method not in BASELINES else f"hyper-parameter or {method} setting"
     try:
-        return {**parse_rpcl_overrides(rest), **mine}
-    except ConfigError as exc:
-        raise _with_own_names(exc, method) from None
+        values = parse_assignments(pairs, types, what)
+    except SchemaError as exc:
+        raise ConfigError(str(exc)) from None
+    return expand_switches(values)
 
 
 def _with_own_names(exc: ConfigError, method: str) -> ConfigError:
@@ -182,25 +192,6 @@ def _with_own_names(exc: ConfigError, method: str) -> ConfigError:
     if "unknown hyper-parameter" not in str(exc):
         return exc
     return ConfigError(f"{exc}; {method} settings: {sorted(settings_class(method).field_names())}")
-
-
-def _parse_value(key: str, raw: str, kind: str) -> Any:
-    try:
-        if kind.startswith("tuple"):
-            parts = [p for p in raw.replace("[", "").replace("]", "").split(",") if p]
-            cast = float if "float" in kind else int
-            return tuple(cast(p) for p in parts)
-        if kind == "bool":
-            if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError(raw)
-            return raw.lower() in ("true", "1", "yes")
-        if kind == "int":
-            return int(raw)
-        if kind == "float":
-            return float(raw)
-        return raw
-    except ValueError as exc:
-        raise ConfigError(f"hyper-parameter {key}: cannot read {raw!r} as {kind}") from exc
 
 
 def collect_demonstrations(
@@ -237,7 +228,17 @@ def collect_demonstrations(
     """
     n = settings.demo_episodes
     if settings.demo_file:
-        demos = load_demonstrations(settings.demo_file, task=task)
+        # Provenance: the file must hold this task's demonstrations by the demonstrator
+        # named (with its parameters), or the run would be recorded as learning from
+        # another demonstrator than it did.
+        expected: dict[str, Any] = {}
+        if name is not None:
+            expected["demonstrator"] = name
+            if demonstrator is not None:
+                policy = demonstrator()
+                if hasattr(policy, "params"):
+                    expected["params"] = policy.params()
+        demos = load_demonstrations(settings.demo_file, task=task, **expected)
         if len(demos) < n:
             raise ConfigError(
                 f"hyper-parameter demo_episodes={n}: {settings.demo_file} holds only "

@@ -1,0 +1,279 @@
+"""One typed schema for every setting a user writes: ``--set key=value`` and suite files.
+
+The types are read from the code that uses the values (the fields of
+:class:`rpcl.config.RPCLConfig` and of each baseline's settings dataclass, the annotated
+parameters of a demonstrator's constructor), so a new field is checked with no edit here.
+Ranges stay with their owners (:func:`rpcl.config.validate`, the settings' ``validate``).
+
+Strict types: no string or float ever becomes an int, a bool is never a number, every
+number is finite, a tuple is a list of its element type.
+
+The ``--set`` grammar, one for all of them::
+
+    --set key=VALUE
+
+``VALUE`` is JSON (``3``, ``0.1``, ``true``, ``[32, 32]``, ``"utility"``); where the field
+is a string a bare word is the same string (``stop=utility`` = ``stop="utility"``), and where
+it is a tuple a bare comma-separated list is the same list (``gammas=0.9,0.995`` =
+``gammas=[0.9, 0.995]``); where it is optional, ``null``, ``none``, ``off`` or nothing is
+None (``reward_grad_clip=off``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import types
+import typing
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from robots import RobotError
+
+__all__ = [
+    "SchemaError",
+    "check_value",
+    "dataclass_types",
+    "describe",
+    "parse_assignments",
+    "parse_text",
+    "signature_types",
+]
+
+
+class SchemaError(RobotError):
+    """A value of the wrong type, or an unknown key. The message says which and why."""
+
+
+def describe(annotation: Any) -> str:
+    """A type as a user reads it: ``an integer``, ``a list of numbers``, ``true or false``."""
+    if annotation is Any:
+        return "any value"
+    if annotation is bool:
+        return "true or false"
+    if annotation is int:
+        return "an integer"
+    if annotation is float:
+        return "a finite number"
+    if annotation is str:
+        return "a string"
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin is tuple or origin is list:
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            return f"a list of {len(args)} values"
+        inner = describe(args[0]) if args else "any value"
+        inner = {"an integer": "integers", "a finite number": "finite numbers"}.get(inner, inner)
+        return f"a list of {inner}"
+    if origin is dict:
+        return "a table"
+    if origin in (typing.Union, types.UnionType):
+        parts = [describe(a) for a in args if a is not type(None)]
+        text = " or ".join(parts)
+        return text + (" or null" if type(None) in args else "")
+    return getattr(annotation, "__name__", str(annotation))
+
+
+def check_value(value: Any, annotation: Any) -> Any:
+    """``value`` checked against ``annotation`` strictly; lists become tuples for tuples.
+
+    Parameters
+    ----------
+    value
+        A JSON / TOML value (or a Python value of the same kinds).
+    annotation
+        A type: ``bool``, ``int``, ``float``, ``str``, ``tuple[T, ...]``, ``list[T]``,
+        ``dict[str, T]``, ``X | None``, ``Any``, or a class (then ``isinstance``).
+
+    Returns
+    -------
+    Any
+        The value, normalised (``int`` for NumPy integers, ``float`` for numbers of a float
+        field, ``tuple`` for a list of a tuple field).
+
+    Raises
+    ------
+    SchemaError
+        The value does not have the type; the message says what was expected.
+    """
+    want = describe(annotation)
+    if annotation is Any:
+        return value
+    if annotation is bool:
+        if isinstance(value, bool | np.bool_):
+            return bool(value)
+        raise SchemaError(f"expected {want}")
+    if annotation is int:
+        if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
+            return int(value)
+        raise SchemaError(f"expected {want}")
+    if annotation is float:
+        if isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+            value, bool | np.bool_
+        ):
+            if not math.isfinite(float(value)):
+                raise SchemaError(f"expected {want}, not {value!r}")
+            return float(value)
+        raise SchemaError(f"expected {want}")
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise SchemaError(f"expected {want}")
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return check_value(value, arg)
+            except SchemaError:
+                continue
+        raise SchemaError(f"expected {want}")
+    if origin is tuple or origin is list:
+        if not isinstance(value, list | tuple):
+            raise SchemaError(f"expected {want}")
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise SchemaError(f"expected {want}")
+            items = [_item(v, a, i, want) for i, (v, a) in enumerate(zip(value, args, strict=True))]
+        else:
+            arg = args[0] if args else Any
+            items = [_item(v, arg, i, want) for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if origin is dict:
+        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+            raise SchemaError(f"expected {want}")
+        arg = args[1] if len(args) == 2 else Any
+        return {k: check_value(v, arg) for k, v in value.items()}
+    if isinstance(annotation, type):
+        if isinstance(value, annotation):
+            return value
+        raise SchemaError(f"expected {want}")
+    return value  # an annotation this schema does not know: the owner's checks decide
+
+
+def _item(value: Any, annotation: Any, index: int, want: str) -> Any:
+    try:
+        return check_value(value, annotation)
+    except SchemaError as exc:
+        raise SchemaError(f"expected {want} (item {index + 1}: {exc})") from None
+
+
+def dataclass_types(cls: type, exclude: Iterable[str] = ()) -> dict[str, Any]:
+    """``{field name: type}`` of a dataclass (``from __future__`` annotations resolved)."""
+    hints = typing.get_type_hints(cls)
+    skip = set(exclude)
+    return {f.name: hints.get(f.name, Any) for f in dataclasses.fields(cls) if f.name not in skip}
+
+
+def signature_types(fn: Callable[..., Any], exclude: Iterable[str] = ()) -> dict[str, Any]:
+    """``{parameter name: type}`` of a callable's keyword parameters (``Any`` unannotated)."""
+    import inspect
+
+    try:
+        hints = typing.get_type_hints(fn)
+    except Exception:  # an annotation that does not resolve: leave those to the callee
+        hints = {}
+    skip = {"self", *exclude}
+    out = {}
+    for name, p in inspect.signature(fn).parameters.items():
+        if name in skip or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD, p.POSITIONAL_ONLY):
+            continue
+        out[name] = hints.get(name, Any)
+    return out
+
+
+def parse_text(text: str, annotation: Any) -> Any:
+    """The value a ``--set`` text stands for, checked against ``annotation``.
+
+    Raises
+    ------
+    SchemaError
+        Not a value of the type (the message says what was expected).
+    """
+    raw = text.strip()
+    kinds = _flat(annotation)
+    if type(None) in kinds and raw.lower() in _NONE_WORDS:
+        return None
+    try:
+        value = json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        value = _bare(raw, kinds)
+    else:
+        if str in kinds and not isinstance(value, str):
+            value = raw  # a string field: `name=1` is the string "1"
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise SchemaError(f"expected {describe(annotation)}, not {raw!r}")
+    return check_value(value, annotation)
+
+
+_NONE_WORDS = ("", "null", "none", "off")  # an optional setting switched off
+
+
+def _flat(annotation: Any) -> set[Any]:
+    """The alternatives of a union (the annotation itself otherwise), by origin."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return {typing.get_origin(a) or a for a in typing.get_args(annotation)}
+    return {typing.get_origin(annotation) or annotation}
+
+
+def _bare(raw: str, kinds: set[Any]) -> Any:
+    """A text that is not JSON: a bare string, or a bare comma-separated list."""
+    if (tuple in kinds or list in kinds) and "," in raw and not raw.startswith("["):
+        try:
+            return json.loads(f"[{raw}]")
+        except json.JSONDecodeError:
+            pass
+    return raw
+
+
+def parse_assignments(
+    pairs: Iterable[str] | None,
+    types_: Mapping[str, Any],
+    what: str = "setting",
+    flag: str = "--set",
+) -> dict[str, Any]:
+    """Parse ``key=value`` strings against ``types_`` (the one ``--set`` grammar).
+
+    Parameters
+    ----------
+    pairs
+        The ``--set`` arguments, in order (a key given twice is an error).
+    types_
+        ``{key: type}`` of what may be set.
+    what
+        What the keys are, for messages (``hyper-parameter``, ``lqr parameter``).
+    flag
+        The option, for messages.
+
+    Returns
+    -------
+    dict
+        ``{key: typed value}``.
+
+    Raises
+    ------
+    SchemaError
+        A malformed item, an unknown or repeated key (with the known ones), a value of the
+        wrong type; the message names the key, the value and why.
+    """
+    out: dict[str, Any] = {}
+    for pair in pairs or ():
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SchemaError(f"{flag} expects key=value, got {pair!r}")
+        if key not in types_:
+            known = ", ".join(sorted(types_)) or "none"
+            raise SchemaError(f"{flag} {key}: unknown {what}; known: {known}")
+        if key in out:
+            raise SchemaError(f"{flag} {key} is given twice")
+        try:
+            out[key] = parse_text(raw, types_[key])
+        except SchemaError as exc:
+            raise SchemaError(f"{flag} {key}={raw.strip()}: {exc}") from None
+    return out

@@ -1,0 +1,283 @@
+"""Validation before any work: one typed schema for suite files, ``--set`` and demonstrator
+parameters; the first problem as file, key, value and why; exit 2; ``--out`` untouched."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from benchmarks.suite import SuiteError, expand, parse_suite
+from robots import RobotError
+from rpcl.config import PAPER_LITERAL, ConfigError, make_config, parse_overrides
+from rpcl.schema import SchemaError, parse_assignments, parse_text
+
+GOOD = """
+name = "v"
+seeds = [0]
+eval_states = 5
+[[group]]
+methods = ["rpcl"]
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr"
+episodes = 3
+"""
+
+
+def _tree(path: Path) -> dict[str, bytes] | None:
+    """Every file under ``path`` with its bytes (None: ``path`` does not exist)."""
+    if not path.exists():
+        return None
+    return {str(p.relative_to(path)): p.read_bytes() for p in path.rglob("*") if p.is_file()}
+
+
+# -- suite files ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (("seeds = [0]", 'seeds = "01"'), 'seeds = "01": expected a list of integers'),
+        (("seeds = [0]", "seeds = [0.7]"), "seeds = [0.7]: expected a list of integers"),
+        (("seeds = [0]", "seeds = [true]"), "seeds = [true]: expected a list of integers"),
+        (("seeds = [0]", "seeds = [1, 1]"), "seeds must be distinct"),
+        (("eval_states = 5", "eval_states = 5000"), "eval_states = 5000: must be in [1, 1000]"),
+        (("eval_states = 5", "eval_states = 2.5"), "eval_states = 2.5: expected an integer"),
+        (("eval_states = 5", 'eval_states = "5"'), 'eval_states = "5": expected an integer'),
+        (("episodes = 3", 'episodes = "3"'), '(cartpole): episodes = "3": expected an integer'),
+        (("episodes = 3", "episodes = 0"), "episodes = 0: must be at least 1"),
+        (("episodes = 3", "episode_s = nan"), "episode_s = nan: expected a finite number"),
+        (("episodes = 3", "eval_states = 0"), "(cartpole): eval_states = 0: must be in [1, 1000]"),
+        (("seeds = [0]", "checkpoint_every_s = inf"), "checkpoint_every_s = inf"),
+        (("seeds = [0]", "workers = 0"), "workers = 0: must be at least 1"),
+        (("episodes = 3", "overrides = { reward_lr = inf }"), "reward_lr = inf: expected a finite"),
+        (("episodes = 3", 'overrides = { rho = "0.5" }'), 'rho = "0.5": expected a finite number'),
+        (("episodes = 3", "overrides = { episodes = 2.0 }"), "episodes = 2.0: expected an integer"),
+        (("episodes = 3", "overrides = { typo = 1 }"), "typo = 1: unknown hyper-parameter"),
+        (("episodes = 3", 'overrides = { paper_literal = "maybe" }'), "expected true or false"),
+        (('methods = ["rpcl"]', 'methods = "rpcl"'), 'methods = "rpcl": expected a list'),
+        (('methods = ["rpcl"]', "methods = []"), "methods = []: must not be empty"),
+        (("[[group]]", "[[group]]\nepisodes = 2.5"), "episodes = 2.5: episodes must be a posit"),
+        (("[[group]]", "[[group]]\nbogus = 1"), "[[group]] #1: bogus = 1: unknown key"),
+        (('task = "cartpole"', "task = 3"), "[[robot]] #1: task = 3: expected a string"),
+        (("seeds = [0]", "seeds = [0]\nextra = 1"), "extra = 1: unknown top-level key"),
+    ],
+)
+def test_a_bad_value_is_reported_with_file_key_value_and_why(edit, message):
+    text = GOOD.replace(*edit)
+    assert text != GOOD
+    with pytest.raises(SuiteError) as err:
+        expand(parse_suite(text, source="my.toml"))
+    assert str(err.value).startswith("my.toml: ") and message in str(err.value), err.value
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (('task = "cartpole"', 'task = "cartpol"'), 'task = "cartpol": unknown robot; registered'),
+        (('methods = ["rpcl"]', 'methods = ["rcpl"]'), 'methods: "rcpl": unknown method; known'),
+        (('demonstrator = "lqr"', 'demonstrator = "lqq"'), '"lqq": unknown demonstrator'),
+        (('demonstrator = "lqr"', 'demonstrator = "energy"'), '"energy" does not drive this'),
+        (("[[group]]", '[[group]]\nrobots = ["walker"]'), 'robot "walker" has no [[robot]] block'),
+        (('demonstrator = "lqr"', ""), "learns from demonstrations; name one of lqr"),
+        (
+            (
+                'methods = ["rpcl"]\n[[robot]]\ntask = "cartpole"\ndemonstrator = "lqr"',
+                'methods = ["maxent"]\n[[robot]]\ntask = "cartpole"',
+            ),
+            "the suite has no cell to run (cartpole: maxent skipped",
+        ),
+        (("rho", "rho"), None),  # the good suite itself expands
+    ],
+)
+def test_every_name_is_resolved(edit, message):
+    text = GOOD.replace(*edit)
+    if message is None:
+        assert len(expand(parse_suite(text)).cells) == 2
+        return
+    with pytest.raises(SuiteError, match=None) as err:
+        expand(parse_suite(text, source="my.toml"))
+    assert message in str(err.value), err.value
+
+
+def test_a_suite_whose_names_are_all_misspelt_fails_before_any_work(tmp_path, run_cli):
+    suite = tmp_path / "typo.toml"
+    suite.write_text(GOOD.replace('"cartpole"', '"cartpoel"').replace('"rpcl"', '"rpcll"'))
+    out = tmp_path / "results"
+    rc, _, err = run_cli("bench", "--preset", suite, "--out", out)
+    assert rc == 2 and "unknown robot" in err and str(suite) in err and "Traceback" not in err
+    assert not out.exists()
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    before = _tree(out)
+    rc, _, err = run_cli("bench", "--preset", suite, "--out", out)
+    assert rc == 2 and _tree(out) == before  # exactly as it was
+
+
+# -- --set ----------------------------------------------------------------------------------
+def test_set_grammar_one_form_for_all():
+    assert parse_overrides(['stop="utility"']) == parse_overrides(["stop=utility"])
+    assert parse_overrides(["stop=utility"]) == {"stop": "utility"}
+    assert parse_overrides(["gammas=0.9,0.995"]) == {"gammas": (0.9, 0.995)}
+    assert parse_overrides(["gammas=[0.9, 0.995]"]) == {"gammas": (0.9, 0.995)}
+    assert parse_overrides(["policy_hidden=[64,64]", "rho=0"]) == {
+        "policy_hidden": (64, 64),
+        "rho": 0.0,
+    }
+    assert parse_overrides(["paper_literal=true"]) == PAPER_LITERAL
+    assert parse_overrides(["paper_literal=true", "entropy_coef=0.5"])["entropy_coef"] == 0.5
+    assert parse_overrides(["paper_literal=false"]) == {}
+    from rpcl.baselines import parse_overrides as method_overrides
+
+    assert method_overrides("maxent", ["bins=30,30", "maxent_policy=soft", "rho=0.5"]) == {
+        "bins": (30, 30),
+        "maxent_policy": "soft",
+        "rho": 0.5,
+    }
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("paper_literal=maybe", "--set paper_literal=maybe: expected true or false"),
+        ("paper_literal=1", "expected true or false"),
+        ("reward_lr=inf", "--set reward_lr=inf: expected a finite number"),
+        ("reward_lr=NaN", "expected a finite number"),
+        ("episodes=1.5", "--set episodes=1.5: expected an integer"),
+        ('episodes="3"', "expected an integer"),
+        ("advantage_norm=yes", "expected true or false"),
+        ("gammas=0.9,x", "expected a list of finite numbers"),
+        ("policy_hidden=[32.5]", "expected a list of integers"),
+        ("nosuch=1", "--set nosuch: unknown hyper-parameter; known: "),
+        ("rho", "expects key=value"),
+    ],
+)
+def test_set_refuses_with_key_value_and_why(item, message):
+    with pytest.raises(ConfigError) as err:
+        parse_overrides([item])
+    assert message in str(err.value)
+
+
+def test_set_ranges_are_validate_s(run_cli, tmp_path):
+    with pytest.raises(ConfigError, match="at least one hidden layer"):
+        make_config(parse_overrides(["policy_hidden=[]"]))
+    out = tmp_path / "run"
+    for argv, message in (
+        (["--set", "policy_hidden=[]"], "policy_hidden=(): at least one hidden layer"),
+        (["--set", "reward_lr=inf"], "expected a finite number"),
+        (["--set", "paper_literal=maybe"], "expected true or false"),
+        (["--set", "episodes=0", "--episodes", "2"], "E is given twice"),
+        (["--set", "episodes=0"], "episodes=0: must be >= 1"),
+        (["--method", "nope"], "unknown method 'nope'"),
+        (["--demonstrator", "nosuch"], "unknown demonstrator 'nosuch'"),
+    ):
+        rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--out", out, *argv)
+        assert rc == 2 and message in err and "Traceback" not in err, (argv, err)
+        assert not out.exists()  # nothing left behind
+
+
+def test_demonstrator_parameters_are_typed(run_cli, tmp_path):
+    rc, _, err = run_cli("eval", "cartpole", "--policy", "lqr", "--set", "r=abc")
+    assert rc == 2 and "--set r=abc: expected a finite number" in err
+    rc, _, err = run_cli("eval", "cartpole", "--policy", "lqr", "--set", "q_weights=[1,2,3,x]")
+    assert rc == 2 and "q_weights" in err
+    rc, _, err = run_cli("eval", "cartpole", "--policy", "lqr", "--set", "gain=2")
+    assert (
+        rc == 2
+        and "--set gain: unknown parameter of demonstrator 'lqr'; known: q_weights, r" in err
+    )
+    rc, _, err = run_cli(
+        "eval", "cartpole", "--policy", "lqr", "--episodes", "2", "--set", "r=2", "--set",
+        "q_weights=1,1,1,1",
+    )  # fmt: skip
+    assert rc == 0, err
+    out_file = tmp_path / "d.npz"
+    rc, _, err = run_cli("record", "cartpole", "--demonstrator", "lqr", "--episodes", "1",
+                         "--out", out_file, "--set", "r=true")  # fmt: skip
+    assert rc == 2 and "expected a finite number" in err and not out_file.exists()
+
+
+def test_rerunning_a_finished_run_with_fewer_episodes_refuses(run_cli, tmp_path):
+    out = tmp_path / "run"
+    base = ["train", "cartpole", "--method", "ac-env", "--out", out]
+    rc, _, err = run_cli(*base, "--episodes", "3")
+    assert rc == 0, err
+    before = _tree(out)
+    rc, _, err = run_cli(*base, "--episodes", "2")
+    assert rc == 2 and "already trained for 3 episodes, more than E = 2" in err
+    assert _tree(out) == before
+    assert json.loads((out / "config.json").read_text())["config"]["episodes"] == 3
+
+
+# -- fuzz -----------------------------------------------------------------------------------
+_FUZZ = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+_KEYS = ["rho", "episodes", "gammas", "policy_hidden", "stop", "paper_literal", "advantage_norm"]
+
+
+@_FUZZ
+@given(
+    st.lists(
+        st.tuples(st.sampled_from([*_KEYS, "nosuch", ""]), st.sampled_from(["=", ":", ""]),
+                  st.text(max_size=12)),
+        max_size=4,
+    )
+)  # fmt: skip
+def test_fuzz_set_grammar(items):
+    pairs = [k + sep + v for k, sep, v in items]
+    try:
+        values = parse_overrides(pairs)
+    except ConfigError:
+        return
+    try:
+        make_config(values)
+    except ConfigError:
+        pass
+
+
+@_FUZZ
+@given(st.text(max_size=20), st.sampled_from([int, float, bool, str, tuple[int, ...],
+                                              tuple[float, ...] | None]))  # fmt: skip
+def test_fuzz_parse_text(text, annotation):
+    try:
+        parse_text(text, annotation)
+    except SchemaError:
+        pass
+    with pytest.raises(SchemaError):
+        parse_assignments([f"k{text}=1"], {}, "key")
+
+
+_TOML_VALUE = st.one_of(
+    st.integers(-3, 5000).map(str),
+    st.floats(allow_nan=True).map(lambda x: repr(x).replace("inf", "inf")),
+    st.sampled_from(['"01"', '"x"', "true", "[]", "[0.7]", "[0, 0]", '["rpcl"]', "{}",
+                     '{ reward_lr = inf }', '{ a = 1 }', '"default"', "[1, \"a\"]"]),
+)  # fmt: skip
+_SLOTS = ["seeds = [0]", "eval_states = 5", 'methods = ["rpcl"]', 'task = "cartpole"',
+          'demonstrator = "lqr"', "episodes = 3"]  # fmt: skip
+
+
+@_FUZZ
+@given(st.lists(st.tuples(st.sampled_from(_SLOTS), _TOML_VALUE), min_size=1, max_size=3))
+def test_fuzz_suite_values(edits):
+    text = GOOD
+    for slot, value in edits:
+        text = text.replace(slot, f"{slot.split(' = ')[0]} = {value}")
+    try:
+        expand(parse_suite(text))
+    except SuiteError:
+        pass
+
+
+@_FUZZ
+@given(st.integers(0, len(GOOD) - 1), st.integers(0, len(GOOD)), st.text(max_size=8))
+def test_fuzz_suite_text(start, length, insert):
+    text = GOOD[:start] + insert + GOOD[start + length :]
+    try:
+        expand(parse_suite(text))
+    except RobotError:  # SuiteError is a RobotError
+        pass
