@@ -15,9 +15,10 @@ This is wiring: it resolves names through the registries (robots, demonstrators)
 into the parts. ``train`` and ``bench`` are handed to ``rpcl.train.cli_train`` and
 ``benchmarks.cli.cli_bench`` / ``cli_check``, imported only when used.
 
-Exit codes: 0 success; 2 bad arguments or bad input (every :class:`robots.RobotError` and
-``ValueError``, with the message on stderr); 1 anything else that stops a command (a part
-of the package that is not installed, a failed write); 130 interrupted.
+Exit codes (also in ``--help`` and the README): 0 success; 1 results regress (``bench
+check``) or cells failed (``bench``), or a failure that is not the input's (a failed write,
+a part of the package that is not installed); 2 bad input (every :class:`robots.RobotError`
+and ``ValueError``: arguments, names, values, files; one line on stderr); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -44,6 +45,20 @@ class CommandUnavailableError(RuntimeError):
 
 
 # -- helpers ------------------------------------------------------------------------------
+EXIT_CODES = """exit status:
+  0    success
+  1    results regress (bench check) or cells failed (bench); another failure
+       that is not the input's (a failed write, a part not installed)
+  2    bad input: arguments, names, values, files (one line on stderr says which)
+  130  interrupted (Ctrl-C); run the same command again to resume"""
+
+SET_GRAMMAR = (
+    'VALUE is JSON (3, 0.1, true, [32,32], "utility"); a bare word is a string '
+    "(stop=utility), a bare a,b a list (gammas=0.9,0.995), none/off an unset option; types "
+    "are checked strictly"
+)
+
+
 def _positive_int(text: str) -> int:
     try:
         n = int(text)
@@ -323,13 +338,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG,
         description="RPCL Bench: robots, demonstrators, evaluation, training and benchmarks.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of an error instead of a message"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub_kw = {"epilog": EXIT_CODES, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
-    p = sub.add_parser("robots", help="list registered robots, their tasks and demonstrators")
+    p = sub.add_parser(
+        "robots", **sub_kw, help="list registered robots, their tasks and demonstrators"
+    )
     p.add_argument(
         "--json",
         nargs="?",
@@ -339,7 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_robots)
 
-    p = sub.add_parser("eval", help="evaluate a policy on the robot's fixed initial-state set")
+    p = sub.add_parser(
+        "eval", **sub_kw, help="evaluate a policy on the robot's fixed initial-state set"
+    )
     p.add_argument("robot", metavar="ROBOT", help="robot or robot-variant, e.g. cartpole")
     p.add_argument(
         "--policy",
@@ -360,11 +382,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="key=value",
-        help="demonstrator parameter (JSON value), repeatable",
+        help="demonstrator parameter, repeatable. " + SET_GRAMMAR,
     )
     p.set_defaults(func=cmd_eval)
 
-    p = sub.add_parser("record", help="record demonstrations from training initial states")
+    p = sub.add_parser(
+        "record", **sub_kw, help="record demonstrations from training initial states"
+    )
     p.add_argument("robot", metavar="ROBOT")
     p.add_argument("--demonstrator", required=True, metavar="NAME")
     p.add_argument("--episodes", type=_positive_int, required=True, metavar="N")
@@ -373,10 +397,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=0, metavar="S", help="training seed (task.training_rng)"
     )
     p.add_argument("--no-actions", action="store_true", help="keep states only")
-    p.add_argument("--set", action="append", default=[], metavar="key=value")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="demonstrator parameter, repeatable. " + SET_GRAMMAR,
+    )
     p.set_defaults(func=cmd_record)
 
-    p = sub.add_parser("train", help="run RPCL (or --method BASELINE) and save a checkpoint")
+    p = sub.add_parser(
+        "train", **sub_kw, help="run RPCL (or --method BASELINE) and save a checkpoint"
+    )
     p.add_argument("robot", metavar="ROBOT")
     p.add_argument(
         "--demonstrator",
@@ -394,11 +426,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="key=value",
-        help="configuration override (JSON value), repeatable; parsed into args.overrides",
+        help="hyper-parameter (an RPCLConfig field, paper_literal=true) or baseline setting, "
+        "repeatable. " + SET_GRAMMAR,
     )
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("bench", help="run a benchmark suite (resumes finished work)")
+    p = sub.add_parser("bench", **sub_kw, help="run a benchmark suite (resumes finished work)")
     p.add_argument("--preset", default="quick", metavar="quick|paper", help="default: quick")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W")
@@ -406,7 +439,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, metavar="RAY_ADDRESS", help="an existing Ray cluster")
     p.set_defaults(func=cmd_bench, bench_command=None)
     bench_sub = p.add_subparsers(dest="bench_command", metavar="check")
-    c = bench_sub.add_parser("check", help="exit non-zero where results regress")
+    c = bench_sub.add_parser("check", **sub_kw, help="exit non-zero where results regress")
     c.add_argument("--against", required=True, metavar="FILE", help="reference results")
     # SUPPRESS: `rpcl bench --out DIR check ...` keeps the DIR given before `check`.
     c.add_argument(

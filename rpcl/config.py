@@ -182,7 +182,9 @@ def validate(c: RPCLConfig) -> None:
     if not 0.0 <= c.demo_epsilon <= 1.0:
         bad("demo_epsilon", "a probability must be in [0, 1]")
     for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
-        if not getattr(c, name):
+        # A linear reward (reward_hidden = ()) is a design of its own; a linear actor or
+        # critic is a misspelt list far more often than a choice.
+        if not getattr(c, name) and name != "reward_hidden":
             bad(name, "at least one hidden layer (an empty list would train a linear network)")
         if any(int(h) < 1 for h in getattr(c, name)):
             bad(name, "layer sizes must be positive")

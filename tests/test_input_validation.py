@@ -281,3 +281,13 @@ def test_fuzz_suite_text(start, length, insert):
         expand(parse_suite(text))
     except RobotError:  # SuiteError is a RobotError
         pass
+
+
+@pytest.mark.parametrize("command", [[], ["eval"], ["train"], ["bench"], ["record"]])
+def test_help_states_the_exit_codes(run_cli, command):
+    rc, out, _ = run_cli(*command, "--help")
+    assert rc == 0 and "exit status:" in out
+    for code in ("0 ", "1 ", "2 ", "130"):
+        assert f"\n  {code}" in out
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert "### Exit status" in readme and "| 130 | interrupted" in readme
