@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, robot_entry
+from benchmarks.verdict import reward_text, rpcl_group
 
 # Two observation dimensions, their ranges and the values of the others (the paper's
 # Fig. 2; the ranges are the tasks' failure bounds / state bounds).
@@ -212,6 +213,18 @@ def reward_grid(
     return X, Y, Z
 
 
+def surface_caption(res: Any) -> str:
+    """The reward-surface figure's caption: it names the robots whose plotted reward is
+    degenerate (saturated or near-constant, rpcl.diagnostics), whose surface is then flat."""
+    flat = []
+    for robot in res.robots:
+        g = rpcl_group(res, robot)
+        if g is not None and reward_text(g.records[:1]).startswith("degenerate"):
+            flat.append(robot)
+    note = f" — degenerate (saturated or near-constant) on {', '.join(flat)}" if flat else ""
+    return "Learned reward surface" + note
+
+
 def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
     """The learned reward of the first-seed RPCL run of each robot (paper's Fig. 2)."""
     plt = _plt()
@@ -219,7 +232,7 @@ def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
 
     panels, errors = [], []
     for robot in res.robots:
-        g = res.group(robot, "rpcl")
+        g = rpcl_group(res, robot)
         if g is None:
             continue
         task = load_task(robot)
@@ -250,12 +263,12 @@ def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
         except Exception as exc:
             errors.append(f"{robot}: reward surface failed: {exc}")
             continue
-        panels.append((robot, rec.seed, spec, X, Y, Z, Zraw))
+        panels.append((robot, rec.seed, spec, X, Y, Z, Zraw, reward_text([rec]), g.variant))
     if not panels:
         return [], errors
-    rows = 2 if any(p[-1] is not None for p in panels) else 1
+    rows = 2 if any(p[6] is not None for p in panels) else 1
     fig = plt.figure(figsize=(5 * len(panels), 4.2 * rows))
-    for i, (robot, seed, spec, X, Y, Z, Zraw) in enumerate(panels):
+    for i, (robot, seed, spec, X, Y, Z, Zraw, verdict, variant) in enumerate(panels):
         fixed = ", ".join(f"{k}={v:g}" for k, v in (spec.get("fixed") or {}).items())
         for row, (values, zlabel) in enumerate(((Z, "g(s|φ)"), (Zraw, "before tanh"))):
             if values is None:
@@ -267,7 +280,10 @@ def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
             ax.set_zlabel(zlabel)
             what = "learned reward g" if row == 0 else "g before its bounding tanh"
             ax.set_title(
-                f"{robot}: {what} (seed {seed})\nothers fixed at {fixed or '0'}", fontsize=8
+                f"{robot} [{variant}]: {what} (seed {seed})\nothers fixed at {fixed or '0'}"
+                f"\nreward {verdict}",
+                fontsize=8,
+                color="darkred" if verdict.startswith("degenerate") else "black",
             )
     return _save(fig, folder, "reward_surface"), errors
 
@@ -584,7 +600,7 @@ def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[st
         paths, errs = reward_surfaces(res, folder)
         errors += errs
         if paths:
-            out["Learned reward surface"] = paths
+            out[surface_caption(res)] = paths
     except Exception as exc:
         errors.append(f"Learned reward surface: {type(exc).__name__}: {exc}")
     return out, errors

@@ -41,6 +41,7 @@ import numpy as np
 from benchmarks.stats import DEFAULT_REPS, summarize
 from benchmarks.store import CellRecord, ResultStore, divergence
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, parse_suite
+from benchmarks.verdict import reward_text, verdict_markdown
 
 # design.md, "Paper's results to compare against" (environment score, mean ± std).
 PAPER_TABLE1: dict[str, dict[str, str]] = {
@@ -592,7 +593,10 @@ def table1(res: Results) -> Table:
         paper_text = (
             f"{paper['rpcl']} / {paper['demonstrator']} / {paper['ac-env']}" if paper else "–"
         )
-        rows.append([robot, *[mean_std(c) for c in cells], paper_text])
+        texts = [mean_std(c) for c in cells]
+        if cells[0] is not None and reward_text(cells[0].records).startswith("degenerate"):
+            texts[0] += " (g degenerate)"
+        rows.append([robot, *texts, paper_text])
         labels = ("RPCL", f"Demonstrator ({info.demonstrator})", "AC env")
         for label, c in zip(labels, cells, strict=True):
             if c is not None:
@@ -601,6 +605,10 @@ def table1(res: Results) -> Table:
     notes.append(
         "Paper column: the paper's Table 1 (gym CartPole-v0 with a 1000-step limit, "
         "MountainCar-v0, MountainCarContinuous-v0; its own demonstrators, 1000 initial states)."
+    )
+    notes.append(
+        "`(g degenerate)`: RPCL's learned reward is saturated or near-constant on the probe "
+        "set (rpcl.diagnostics) on at least one seed; see the verdict and the ablation."
     )
     return Table(
         "table1", "Table 1: RPCL vs demonstrator vs AC with env reward", header, rows, groups, notes
@@ -933,6 +941,7 @@ def table_ablation(res: Results) -> Table:
         "mean ± std",
         "IQM [95 % CI]",
         "win / tie / loss vs demo",
+        "learned reward",
         "all seeds of the row",
     ]
     rows, groups, extra, notes = [], [], [], []
@@ -961,7 +970,8 @@ def table_ablation(res: Results) -> Table:
         for label, m, v, g, fails in entries:
             if g is None:
                 text = failure_text(fails)
-                rows.append([robot, label, ", ".join(str(r.seed) for r in fails), text, "", "", ""])
+                seeds = ", ".join(str(r.seed) for r in fails)
+                rows.append([robot, label, seeds, text, "", "", "", ""])
                 extra.append(_failed_csv("ablation", label, robot, m, v, fails))
                 continue
             sub = _subset(g, common, res) if common else g
@@ -980,6 +990,7 @@ def table_ablation(res: Results) -> Table:
                     mean_std(sub),
                     iqm_ci(sub),
                     win_text(sub),
+                    reward_text(sub.records),
                     everything,
                 ]
             )
@@ -987,7 +998,7 @@ def table_ablation(res: Results) -> Table:
         demo = res.group(robot, DEMONSTRATOR_PREFIX + (res.tasks[robot].demonstrator or ""))
         if demo is not None:
             label = f"Demonstrator ({res.tasks[robot].demonstrator})"
-            rows.append([robot, label, "–", mean_std(demo), iqm_ci(demo), "–", ""])
+            rows.append([robot, label, "–", mean_std(demo), iqm_ci(demo), "–", "–", ""])
             groups.append((label, robot, demo))
     notes = _common_notes(res, res.robots) + notes
     notes += [
@@ -1003,6 +1014,10 @@ def table_ablation(res: Results) -> Table:
         "row over every seed it has when that is more. IQM interval: stratified bootstrap, "
         "seeds as strata. A row whose training diverged (a non-finite loss or parameter) "
         "shows `diverged` with the episode and the reason instead of a score.",
+        "Learned reward (rpcl.diagnostics, the final g on a fixed probe set): `degenerate` "
+        "(saturated at its bound on ≥ 90 % of the probe states, or spread std/mean|g| < "
+        "0.05) marks a reward with (almost) no information about the state: its row's "
+        "score is the episode ends' doing. The constant control is degenerate by design.",
     ]
     return Table(
         "ablation",
@@ -1442,6 +1457,7 @@ def render_report(
         *budget_lines(res),
         "",
     ]
+    lines = lines[:2] + verdict_markdown(res) + lines[2:]  # the verdict first
     if res.notes:
         lines += ["## Notes", "", *[f"* {n}" for n in res.notes], ""]
     lines += [

@@ -1,0 +1,118 @@
+"""The report's verdict table, the degenerate-reward marks and the validation-only
+selection rule (benchmarks.verdict, benchmarks.select)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.report import collect, write_report
+from benchmarks.select import main as select_main
+from benchmarks.select import rank_variants, validation_rows
+from benchmarks.store import Evaluation, ResultStore
+from benchmarks.verdict import reward_text, verdict_rows
+
+SHAPED = {
+    "reward_saturated_frac": 0.0,
+    "reward_spread": 0.4,
+    "reward_degenerate": False,
+    "reward_rank_corr": 0.6,
+}
+FLAT = {
+    "reward_saturated_frac": 1.0,
+    "reward_spread": 0.0,
+    "reward_degenerate": True,
+    "reward_rank_corr": None,
+}
+
+
+def _ev(scores):
+    scores = np.asarray(scores, dtype=float)
+    return Evaluation("final", "states", scores, scores.astype(int), scores >= 1000, {})
+
+
+def fake_store(out):
+    """Cart-pole: a demonstrator; RPCL default (flat reward) and recommended (shaped, better
+    than the demonstrator on 3 of 4 states); constant reward as its control."""
+    demo = np.array([500.0, 500.0, 1000.0, 500.0])
+    with ResultStore(out) as store:
+
+        def cell(method, seed, scores, variant="default", diag=None, val=None):
+            train = None
+            if not method.startswith("demonstrator:"):
+                train = {"reward_diagnostics": diag, "validation": val, "episodes": 10}
+            store.write_cell(
+                key=("cartpole", method, variant, seed, "h"),
+                cell_id=f"{method}-{variant}-{seed}",
+                kind="demonstrator" if method.startswith("demonstrator:") else "train",
+                status="done",
+                cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
+                evaluations=[_ev(scores)],
+                train=train,
+                error=None,
+                snapshots=[],
+            )
+
+        cell("demonstrator:lqr-paper", 0, demo)
+        for seed in (0, 1):
+            cell(
+                "rpcl",
+                seed,
+                [900, 800, 1000, 700],
+                "recommended",
+                SHAPED,
+                {"score_mean": 900.0, "success_rate": 0.95},
+            )
+            cell(
+                "rpcl",
+                seed,
+                [20, 30, 20, 30],
+                "default",
+                FLAT,
+                {"score_mean": 25.0, "success_rate": 0.0},
+            )
+            cell("constant-reward", seed, [10, 20, 10, 20], "default", FLAT)
+
+
+def test_reward_text_marks_degenerate_rewards(tmp_path):
+    fake_store(tmp_path)
+    res = collect(tmp_path)
+    assert reward_text(res.groups[("cartpole", "rpcl", "default")].records).startswith(
+        "degenerate 2/2 (saturated 100 %"
+    )
+    assert "shaped 2/2" in reward_text(res.groups[("cartpole", "rpcl", "recommended")].records)
+
+
+def test_verdict_uses_the_recommended_variant_and_its_best_control(tmp_path):
+    fake_store(tmp_path)
+    header, rows = verdict_rows(collect(tmp_path))
+    assert len(rows) == 1
+    row = dict(zip(header, rows[0], strict=True))
+    assert row["RPCL"].startswith("recommended")
+    assert row["win / tie / loss vs demo [95 % CI of win]"].startswith("75 / 25 / 0 %")
+    assert row["best control (same seeds)"].startswith("constant-reward")
+    assert row["RPCL beats it? [95 % CI of Δ]"].startswith("yes")
+    assert row["learned reward"].startswith("shaped")
+    report = (tmp_path / "report.md") if write_report(tmp_path, figures=False) else None
+    text = report.read_text()
+    assert text.index("## Verdict") < text.index("## Tables")
+    assert "(g degenerate)" not in text.split("## Tables")[0]  # recommended is shaped
+
+
+def test_selection_reads_validation_states_only(tmp_path, capsys):
+    fake_store(tmp_path)
+    rows = validation_rows(tmp_path)
+    assert {(r["variant"], r["seed"]) for r in rows} == {
+        (v, s) for v in ("default", "recommended") for s in (0, 1)
+    }
+    ranking = rank_variants(rows)
+    assert [e["variant"] for e in ranking] == ["recommended", "default"]
+    assert ranking[0]["successes"] == 2 and ranking[1]["degenerate"] == 2
+    # the rule follows the validation results alone: with default's validation results
+    # better (its evaluation scores unchanged and poor) and its reward shaped, default wins
+    for r in rows:
+        if r["variant"] == "default":
+            r.update(validation_score=990.0, validation_success=1.0, reward_degenerate=False)
+    assert rank_variants(rows)[0]["variant"] == "default"
+    assert select_main([str(tmp_path)]) == 0
+    assert "chosen by the rule: recommended" in capsys.readouterr().out
+    assert select_main([str(tmp_path / "nowhere")]) == 2
