@@ -262,6 +262,23 @@ class Task(ABC):
     def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
         """Apply one batch of actions for one control period and report the outcome."""
 
+    def step_one(self, sim: Simulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
+        """:meth:`step` on a one-copy simulator, as ``(reward, score, failed, reached)``.
+
+        Training rolls out one copy a step at a time; a task may override this to skip
+        the batch's arrays (:class:`StepResult`) on that hot path. An override must give
+        exactly the values :meth:`step` gives (the fingerprint tests check training).
+        """
+        r = self.step(sim, action)
+        return float(r.reward[0]), float(r.score[0]), bool(r.failed[0]), bool(r.reached[0])
+
+    def observe_one(self, sim: Simulator) -> np.ndarray:
+        """``observe(sim.get_state())`` of a one-copy simulator, shape ``(1, obs_dim)``.
+
+        Overridable, like :meth:`step_one`, with the same values.
+        """
+        return self.observe(sim.get_state())
+
     def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
         """Score added at the end of each episode (zero unless the task overrides it)."""
         return np.zeros(len(state))

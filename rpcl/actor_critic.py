@@ -74,25 +74,27 @@ def run_episode(
     """Roll out ``act`` (observation row -> action row) from full state ``s0`` (B = 1).
 
     ``act`` must return valid actions (the learner's actors clip to the bounds), so the
-    per-step validation of :meth:`Task.check_action` is skipped on this hot path.
+    per-step validation of :meth:`Task.check_action` is skipped on this hot path, which
+    steps and observes through the task's one-copy methods (:meth:`Task.step_one`,
+    :meth:`Task.observe_one`: Python scalars, no per-step :class:`StepResult`).
     """
     sim.set_state(s0.reshape(1, -1))
-    step, observe, get_state, limit = task.step, task.observe, sim.get_state, task.time_limit
-    o = observe(get_state())  # (1, obs_dim): the policy's input, and row 0 is stored
+    step, observe, limit = task.step_one, task.observe_one, task.time_limit
+    o = observe(sim)  # (1, obs_dim): the policy's input, and row 0 is stored
     obs = [o[0]]
     actions, rewards = [], []
     failed = reached = truncated = False
     score = 0.0
     for t in range(limit):
         a = act(o)
-        result = step(sim, a)
-        o = observe(get_state())
+        reward, gained, failed, reached = step(sim, a)
+        o = observe(sim)
         obs.append(o[0])
         actions.append(a[0])
-        rewards.append(result.reward[0])
-        score += result.score[0]
-        if result.failed[0] or result.reached[0]:
-            failed, reached = bool(result.failed[0]), not result.failed[0]
+        rewards.append(reward)
+        score += gained
+        if failed or reached:
+            reached = not failed
             break
         truncated = t == limit - 1
     score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])

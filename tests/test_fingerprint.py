@@ -6,14 +6,14 @@ below trains a few short episodes of RPCL on one robot and hashes everything the
 and saw: the policy, critic and reward parameters, the margins D, the environment steps and
 the inventory's trajectories. The expected hashes were recorded on the code *before* those
 changes (main at 82931d6), so a fast path that changes any number, even in the last bit,
-fails here. All cases were re-recorded once when the φ step's margin D came to be read
-before the step (Algorithm 1, line 29; the learned parameters unchanged, only the logged D).
-One deliberate exception: the two crazyflie cases were recorded again after the drone's
-inner loop was written out with sums in a fixed order instead of matmul and einsum (whose
-order of additions depends on the BLAS kernel the CPU picks), the one change of numbers of
-this work; ``tests/test_crazyflie_fast.py`` checks that it is the same control law to
-rounding (1e-12), and the compiled one-copy kernel then had to match the re-recorded
-fingerprints exactly.
+fails here (each was checked by running this very function on that code). All cases were re-
+recorded once when the φ step's margin D came to be read before the step (Algorithm 1, line
+29; the learned parameters unchanged, only the logged D). One deliberate exception: the two
+crazyflie cases were recorded again after the drone's inner loop was written out with sums
+in a fixed order instead of matmul and einsum (whose order of additions depends on the BLAS
+kernel the CPU picks), the one change of numbers of this work;
+``tests/test_crazyflie_fast.py`` checks that it is the same control law to rounding (1e-12),
+and the compiled one-copy kernel then had to match the re-recorded fingerprints exactly.
 
 Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the
 test short; the code paths are those of full-length training.
@@ -64,18 +64,19 @@ def fingerprint(task_id: str, demonstrator: str, episodes: int, limit: int, over
     for traj in learner.inventory.items:
         h.update(traj.obs.tobytes())
         h.update(np.asarray(traj.actions, dtype=np.float64).tobytes())
-        h.update(str((traj.failed, traj.reached, traj.truncated, traj.score)).encode())
+        flags = (bool(traj.failed), bool(traj.reached), bool(traj.truncated))
+        h.update(str((*flags, float(traj.score))).encode())  # values, not their NumPy types
     return h.hexdigest()[:16]
 
 
 EXPECTED: dict[str, str] = {
-    "cartpole": "68c4940830fd1bf4",
-    "cartpole-continuous": "d1e5e20913e59c17",
-    "crazyflie": "a41fed97d67fb2cd",
-    "crazyflie-continuous": "1d1f83a29fa26940",
-    "mountaincar": "50872722b7db89d4",
-    "mountaincar-continuous": "11eeff0fba19fa01",
-    "walker": "52692e208e0ca9b0",
+    "cartpole": "c647eae26d10cd50",
+    "cartpole-continuous": "92b13b6085a5785b",
+    "crazyflie": "951eb63dca8525bd",
+    "crazyflie-continuous": "21b1075085c8920c",
+    "mountaincar": "4f0d60fc2a9a7821",
+    "mountaincar-continuous": "97a3c3a466d4d1a2",
+    "walker": "2942a05972773fd4",
 }
 
 

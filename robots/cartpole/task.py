@@ -69,7 +69,13 @@ class CartPole(MujocoTask):
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
         if sim.batch_size == 1:
-            return self._step_one(sim, action)
+            reward, score, failed, reached = self.step_one(sim, action)
+            return StepResult(
+                reward=np.array([reward]),
+                score=np.array([score]),
+                failed=np.array([failed]),
+                reached=np.array([reached]),
+            )
         sim.advance(self.control(action), self.frame_skip)
         over = np.abs(sim.qpos) > self._limits  # (B, 2): x and θ against their limits
         failed = over[:, 0] | over[:, 1]
@@ -77,12 +83,19 @@ class CartPole(MujocoTask):
         reached = np.zeros(sim.batch_size, dtype=bool)
         return StepResult(reward=ones, score=ones, failed=failed, reached=reached)
 
-    def _step_one(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
+    def step_one(self, sim: MujocoSimulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
         """:meth:`step` for one copy (training roll-outs), on Python floats: the same
         control and the same failure test as the batched path, without its temporaries."""
         a = action.item()
         sim.advance(2.0 * a - 1.0 if self.action_spec.discrete else a, self.frame_skip)
-        (x, theta), (x_max, theta_max) = sim.qpos.tolist()[0], self._limits.tolist()
-        failed = np.array([abs(x) > x_max or abs(theta) > theta_max])
-        ones = np.ones(1)
-        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros(1, dtype=bool))
+        x, theta = sim.qpos.tolist()[0]
+        x_max, theta_max = self._limit_floats
+        return 1.0, 1.0, abs(x) > x_max or abs(theta) > theta_max, False
+
+    _limit_floats = tuple(_limits.tolist())
+
+    def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
+        """``observe(get_state())`` of the one copy, built from the state's floats. Its
+        free-joint-less copy has a zero offset, and ``q - 0.0`` is ``q`` (also for -0.0)."""
+        (x, theta), (x_dot, theta_dot) = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
+        return np.array([[x, x_dot, theta, theta_dot]])

@@ -481,30 +481,57 @@ class Crazyflie(MujocoTask):
 
     def step(self, sim: CrazyflieSimulator, action: np.ndarray) -> StepResult:
         B = sim.batch_size
+        if B == 1 and sim.native and self.compiled_one_copy:
+            reward, _, failed, reached = self.step_one(sim, action)
+            return StepResult(
+                reward=np.array([reward]),
+                score=np.zeros(1),
+                failed=np.array([failed]),
+                reached=np.array([reached]),
+            )
         tracking = self.variant != "thrust"
         if tracking:
             v_ref = self.velocity_setpoint(action)
         else:
             thrust = self.thrust_from_action(action)
-        if B == 1 and sim.native and self.compiled_one_copy:
-            if not tracking:
-                sim.apply_thrust(thrust)  # one copy: the motors' ctrl, held for the period
-            touched = self._one_copy_period(sim, v_ref[0] if tracking else None)
-            outcome = self._one_copy_outcome(sim, touched)
-            if outcome is not None:
-                return outcome
-            touched = np.array([touched])
+        touched = np.zeros(B, dtype=bool)
+        for _ in range(self.frame_skip):
+            if tracking:  # the inner loop runs at the physics rate
+                q, v = sim.qpos, sim.qvel
+                thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
+            sim.apply_thrust(thrust)  # a body force in a batch: re-applied each substep
+            mujoco.mj_step(sim.model, sim.data)
+            z = sim.qpos[:, 2] - sim.offset[:, 2]
+            sim.airborne |= z > self.takeoff_height
+            touched |= sim.airborne & sim.on_floor()
+        return self._outcome(sim, touched)
+
+    def step_one(
+        self, sim: CrazyflieSimulator, action: np.ndarray
+    ) -> tuple[float, float, bool, bool]:
+        """:meth:`step` of the one copy through the compiled control period (fast.py)."""
+        if not (sim.batch_size == 1 and sim.native and self.compiled_one_copy):
+            return super().step_one(sim, action)
+        if self.variant == "thrust":
+            sim.apply_thrust(self.thrust_from_action(action))  # the motors' ctrl, held
+            touched = self._one_copy_period(sim, None)
         else:
-            touched = np.zeros(B, dtype=bool)
-            for _ in range(self.frame_skip):
-                if tracking:  # the inner loop runs at the physics rate
-                    q, v = sim.qpos, sim.qvel
-                    thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
-                sim.apply_thrust(thrust)  # a body force in a batch: re-applied each substep
-                mujoco.mj_step(sim.model, sim.data)
-                z = sim.qpos[:, 2] - sim.offset[:, 2]
-                sim.airborne |= z > self.takeoff_height
-                touched |= sim.airborne & sim.on_floor()
+            touched = self._one_copy_period(sim, self.velocity_setpoint(action)[0])
+        outcome = self._one_copy_outcome(sim, touched)
+        if outcome is None:  # a non-finite state: the batch code's nan_to_num
+            r = self._outcome(sim, np.array([touched]))
+            return float(r.reward[0]), 0.0, bool(r.failed[0]), bool(r.reached[0])
+        return outcome
+
+    def observe_one(self, sim: CrazyflieSimulator) -> np.ndarray:
+        """The one copy's ``(x, y, z, vx, vy, vz)``, read from ``qpos``/``qvel`` (offset 0)."""
+        x, y, z = sim.flat_qpos[:3].tolist()
+        vx, vy, vz = sim.flat_qvel[:3].tolist()
+        return np.array([[x, y, z, vx, vy, vz]])
+
+    def _outcome(self, sim: CrazyflieSimulator, touched: np.ndarray) -> StepResult:
+        """End-of-period tests of a batch: landing, failure, the environment reward."""
+        B = sim.batch_size
         state = sim.get_state()
         pos = state[:, :3]
         R = quat_to_rot(state[:, 3:7])
@@ -563,7 +590,9 @@ class Crazyflie(MujocoTask):
         sim.airborne[0] = airborne
         return touched
 
-    def _one_copy_outcome(self, sim: CrazyflieSimulator, touched: bool) -> StepResult | None:
+    def _one_copy_outcome(
+        self, sim: CrazyflieSimulator, touched: bool
+    ) -> tuple[float, float, bool, bool] | None:
         """The end-of-period tests of :meth:`step` on the one copy, in floats.
 
         The same expressions as the batch's (the written-out ``R[2, 2]``, ``np.hypot``, the
@@ -586,12 +615,7 @@ class Crazyflie(MujocoTask):
         dx, dy, dz = x - gx, y - gy, z - gz
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         reward = -0.01 * dist + 10.0 * float(reached) - 10.0 * float(failed)
-        return StepResult(
-            reward=np.array([reward]),
-            score=np.zeros(1),
-            failed=np.array([failed]),
-            reached=np.array([reached]),
-        )
+        return reward, 0.0, failed, reached
 
     @cached_property
     def _period_kernel(self) -> Any:

@@ -238,6 +238,16 @@ class MountainCar(Task):
     def observe(self, state: np.ndarray) -> np.ndarray:
         return state.copy()
 
+    def step_one(self, sim: Simulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
+        """One copy: gymnasium's scalar step (:class:`MountainCarBatch`), no arrays."""
+        if not (isinstance(sim, MountainCarBatch) and sim.batch_size == 1):
+            return super().step_one(sim, action)
+        reward, terminated = sim._step_one(action)
+        return float(reward), 1.0, False, bool(terminated)
+
+    def observe_one(self, sim: Simulator) -> np.ndarray:
+        return sim.get_state()  # a new (1, 2) array, as observe() copies
+
     def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
         reward, reached = sim.step(action)
         ones = np.ones(sim.batch_size)

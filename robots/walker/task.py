@@ -23,6 +23,7 @@ termination and the score; the physics stays in the MJCF.
 from __future__ import annotations
 
 import importlib.util
+import math
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -243,6 +244,32 @@ class Walker(MujocoTask):
             (height < self.min_height)
             | (np.abs(state[:, 2]) > self.max_pitch)
             | ~np.all(np.isfinite(state), axis=1)
+        )
+
+    def step_one(self, sim: MujocoSimulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
+        """:meth:`step` of one copy (training roll-outs): the same expressions on floats,
+        without the batch's state copy and :class:`StepResult` arrays."""
+        if sim.batch_size != 1:
+            return super().step_one(sim, action)
+        action = np.asarray(action, dtype=np.float64).reshape(1, 6)
+        x_before = sim.qpos[0, 1]
+        sim.advance(action, self.frame_skip)
+        qpos, qvel = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
+        effort = self.effort_weight * np.sum(action**2, axis=1)[0] * self.control_period
+        score = float((qpos[1] - x_before) - effort)
+        failed = (
+            qpos[0] + self.torso_reference_height < self.min_height
+            or abs(qpos[2]) > self.max_pitch
+            or not all(map(math.isfinite, qpos + qvel))
+        )
+        score = score if math.isfinite(score) else 0.0
+        return score, score, failed, False
+
+    def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
+        """:meth:`observe` of the one copy from ``qpos``/``qvel`` (its offset is zero)."""
+        q, v = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
+        return np.array(
+            [[q[0] + self.torso_reference_height, q[2], v[1], v[0], v[2], *q[3:], *v[3:]]]
         )
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
