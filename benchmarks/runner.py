@@ -35,6 +35,7 @@ import concurrent.futures as cf
 import contextlib
 import csv
 import fnmatch
+import importlib.util
 import multiprocessing as mp
 import os
 import platform
@@ -59,6 +60,7 @@ from benchmarks.store import (
     lock_results_dir,
 )
 from benchmarks.suite import Cell, source_hash
+from robots import RobotError
 
 FAULT_ENV = "RPCL_BENCH_FAULT"  # fault injection for tests: "crash:<glob>" or "raise:<glob>"
 WORKER_LOG = "worker.log"
@@ -876,6 +878,10 @@ def run_suite(
     # Everything that can refuse the run does so before --out is touched: the suite (every
     # name resolved, every configuration valid), the store's integrity, the lock.
     expansion = expand(suite)
+    if backend not in ("local", "ray"):
+        raise RobotError(f"unknown backend {backend!r}; choose local or ray")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise RobotError("--backend ray needs Ray: pip install 'rpcl-bench[ray]'")
     if (out / STORE_NAME).exists():
         ResultStore(out, readonly=True).close()  # a damaged or foreign store: refused as is
     with lock_results_dir(out):
@@ -968,6 +974,9 @@ def _run_locked(
     except KeyboardInterrupt:
         stats.interrupted = True
         status = "interrupted"
+    except BaseException:
+        status = "error"  # the runner itself failed (not a cell): never "complete"
+        raise
     finally:
         if view:
             view.close()

@@ -10,6 +10,18 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # two shared cores: no BLAS thread pools
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Property-based tests (hypothesis) are deterministic: the same examples on every run and
+# machine, no example database left behind, and no per-example deadline on shared cores.
+settings.register_profile(
+    "rpcl",
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+settings.load_profile("rpcl")
 
 from robots import Task, load_task
 from robots.cartpole.task import CartPole

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots import RobotError
@@ -169,9 +169,7 @@ def test_every_reader_refuses_a_payload(tmp_path):
 
 
 # -- fuzz -----------------------------------------------------------------------------------
-_FUZZ = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+_FUZZ = settings(max_examples=150)  # the conftest profile: derandomized
 
 
 @_FUZZ

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots import RobotError
@@ -162,9 +162,7 @@ def test_demonstrations_from_the_evaluation_set_are_refused(tmp_path, cartpole):
 
 
 # -- fuzz -----------------------------------------------------------------------------------
-_FUZZ = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+_FUZZ = settings(max_examples=150)  # the conftest profile: derandomized
 _ARRAYS = st.one_of(
     st.lists(st.integers(-3, 3000), max_size=4).map(np.array),
     st.lists(st.floats(), max_size=6).map(np.array),

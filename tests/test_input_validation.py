@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.suite import SuiteError, expand, parse_suite
@@ -213,9 +213,7 @@ def test_rerunning_a_finished_run_with_fewer_episodes_refuses(run_cli, tmp_path)
 
 
 # -- fuzz -----------------------------------------------------------------------------------
-_FUZZ = settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+_FUZZ = settings(max_examples=300)  # the conftest profile: derandomized
 _KEYS = ["rho", "episodes", "gammas", "policy_hidden", "stop", "paper_literal", "advantage_norm"]
 
 
@@ -257,14 +255,22 @@ _TOML_VALUE = st.one_of(
     st.sampled_from(['"01"', '"x"', "true", "[]", "[0.7]", "[0, 0]", '["rpcl"]', "{}",
                      '{ reward_lr = inf }', '{ a = 1 }', '"default"', "[1, \"a\"]"]),
 )  # fmt: skip
+FUZZ_SUITE = GOOD.replace(
+    "[[group]]", '[variants]\nv = { rho = 0.5 }\n[[group]]\nvariants = ["v"]'
+).replace("episodes = 3", "episodes = 3\noverrides = { reward_steps = 1 }")
 _SLOTS = ["seeds = [0]", "eval_states = 5", 'methods = ["rpcl"]', 'task = "cartpole"',
-          'demonstrator = "lqr"', "episodes = 3"]  # fmt: skip
+          'demonstrator = "lqr"', "episodes = 3", "rho = 0.5", "reward_steps = 1",
+          'variants = ["v"]', "overrides = { reward_steps = 1 }"]  # fmt: skip
+
+
+def test_the_fuzzed_suite_is_good():
+    assert len(expand(parse_suite(FUZZ_SUITE)).cells) == 2
 
 
 @_FUZZ
 @given(st.lists(st.tuples(st.sampled_from(_SLOTS), _TOML_VALUE), min_size=1, max_size=3))
 def test_fuzz_suite_values(edits):
-    text = GOOD
+    text = FUZZ_SUITE
     for slot, value in edits:
         text = text.replace(slot, f"{slot.split(' = ')[0]} = {value}")
     try:
@@ -274,9 +280,9 @@ def test_fuzz_suite_values(edits):
 
 
 @_FUZZ
-@given(st.integers(0, len(GOOD) - 1), st.integers(0, len(GOOD)), st.text(max_size=8))
+@given(st.integers(0, 200), st.integers(0, 40), st.text(max_size=8))
 def test_fuzz_suite_text(start, length, insert):
-    text = GOOD[:start] + insert + GOOD[start + length :]
+    text = FUZZ_SUITE[:start] + insert + FUZZ_SUITE[start + length :]
     try:
         expand(parse_suite(text))
     except RobotError:  # SuiteError is a RobotError
