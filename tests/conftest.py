@@ -12,6 +12,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # two shared cores: no BLAS threa
 import pytest
 from hypothesis import HealthCheck, settings
 
+from robots import Task, load_task
+from robots.cartpole.task import CartPole
+
 # Property-based tests (hypothesis) are deterministic: the same examples on every run and
 # machine, no example database left behind, and no per-example deadline on shared cores.
 settings.register_profile(
@@ -22,9 +25,6 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 settings.load_profile("rpcl")
-
-from robots import Task, load_task
-from robots.cartpole.task import CartPole
 
 CARTPOLE_XML = CartPole.model_path
 
