@@ -246,9 +246,16 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     except pickle_errors() as exc:
         if "GLOBAL" not in str(exc):
             raise CheckpointError(f"{unreadable}: {_first_sentence(exc)}") from None
+        reason = _first_line(exc)
+        old = (
+            " (a checkpoint of rpcl-bench before format_version 2 holds NumPy objects: "
+            "train it again)"
+            if "numpy" in reason
+            else ""
+        )
         raise CheckpointError(
             f"{path} is not a plain checkpoint: it holds objects other than tensors and "
-            f"plain containers ({_first_line(exc)}); refused, nothing in it was run"
+            f"plain containers ({reason}); refused, nothing in it was run{old}"
         ) from None
     except Exception as exc:  # truncated, not a torch file, unreadable
         raise CheckpointError(f"{unreadable}: {_first_sentence(exc)}") from None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -190,6 +191,9 @@ def train_run(
                 f"E = {config.episodes}: give at least {learner.episode} to continue it, or "
                 "use a new --out"
             )
+    created, first = not out.exists(), learner.episode
+    # What this call rewrites, as it was: put back if it stops before its first episode.
+    kept_files = {p: p.read_bytes() if p.exists() else None for p in _setup_files(out)}
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "config.json", meta)
 
@@ -234,10 +238,14 @@ def train_run(
 
     try:
         result = learner.train(callback=on_episode)
-    except NonFiniteError as exc:
+    except BaseException as exc:
         curve.close()
         if bar is not None:
             bar.close()
+        if learner.episode == first:  # nothing produced: --out is left as it was
+            _restore(out, created, kept_files)
+        if not isinstance(exc, NonFiniteError):
+            raise
         kept = (
             f"the last good checkpoint is kept in {ckpt_path}"
             if ckpt_path.exists()
@@ -253,6 +261,24 @@ def train_run(
         summary["reward_diagnostics"] = final_reward_diagnostics(learner, demonstrator)
     _write_json(out / "summary.json", summary)
     return summary
+
+
+def _setup_files(out: Path) -> list[Path]:
+    """The files :func:`train_run` writes before its first episode."""
+    return [out / "config.json", out / "curve.csv"]
+
+
+def _restore(out: Path, created: bool, kept: dict[Path, bytes | None]) -> None:
+    """Undo the set-up of a run that produced nothing: remove the folder it made, or put
+    back the files it rewrote."""
+    if created:
+        shutil.rmtree(out, ignore_errors=True)
+        return
+    for path, data in kept.items():
+        if data is None:
+            path.unlink(missing_ok=True)
+        else:
+            path.write_bytes(data)
 
 
 def _write_json(path: Path, value: dict[str, Any]) -> None:

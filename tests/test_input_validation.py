@@ -297,3 +297,21 @@ def test_help_states_the_exit_codes(run_cli, command):
         assert f"\n  {code}" in out
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
     assert "### Exit status" in readme and "| 130 | interrupted" in readme
+
+
+@pytest.mark.parametrize(("error", "code"), [(RobotError("boom"), 2), (KeyboardInterrupt(), 130)])
+def test_a_run_stopped_before_its_first_episode_leaves_no_out(run_cli, tmp_path, monkeypatch,
+                                                              error, code):  # fmt: skip
+    from rpcl.learner import RPCL
+
+    def fail(self, *args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(RPCL, "train", fail)
+    out = tmp_path / "run"
+    rc, _, _ = run_cli("train", "cartpole", "--method", "ac-env", "--out", out)
+    assert rc == code and not out.exists()
+    out.mkdir()
+    (out / "mine.txt").write_text("x")
+    rc, _, _ = run_cli("train", "cartpole", "--method", "ac-env", "--out", out)
+    assert rc == code and _tree(out) == {"mine.txt": b"x"}  # exactly as it was
