@@ -152,6 +152,15 @@ def train_run(
         config, settings = baselines.baseline_config(task, method, overrides)
     else:
         config = build_config(task, method, overrides)
+    if demonstrator is not None:  # resolved even where the method does not use it
+        from controllers import demonstrators_for  # wiring: the learner never imports it
+
+        drivers = demonstrators_for(task.name, task.variant)
+        if demonstrator not in drivers:
+            raise RobotError(
+                f"unknown demonstrator {demonstrator!r} for {task.task_id}; available: "
+                f"{', '.join(drivers) or 'none'}"
+            )
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RobotError(f"--out {out} is a file, not a run directory")

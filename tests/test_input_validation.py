@@ -315,3 +315,13 @@ def test_a_run_stopped_before_its_first_episode_leaves_no_out(run_cli, tmp_path,
     (out / "mine.txt").write_text("x")
     rc, _, _ = run_cli("train", "cartpole", "--method", "ac-env", "--out", out)
     assert rc == code and _tree(out) == {"mine.txt": b"x"}  # exactly as it was
+
+
+def test_a_demonstrator_name_is_resolved_even_where_unused(run_cli, tmp_path):
+    out = tmp_path / "run"
+    rc, _, err = run_cli("train", "cartpole", "--method", "ac-env", "--demonstrator", "lqq",
+                         "--out", out)  # fmt: skip
+    assert rc == 2 and "unknown demonstrator 'lqq' for cartpole; available: lqr" in err
+    rc, _, err = run_cli("train", "cartpole", "--method", "ac-env", "--demonstrator", "energy",
+                         "--out", out)  # fmt: skip
+    assert rc == 2 and "unknown demonstrator 'energy'" in err and not out.exists()
