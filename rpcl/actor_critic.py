@@ -220,7 +220,7 @@ class ActorCritic:
             self.action_dim if config.reward_input == "state_action" else 0
         )
         # θ (Algorithm 1, line 1) and the critic V̂; ε₂ is θ's learning rate (line 3).
-        self.policy = Policy(obs_dim, config.policy_hidden, spec)
+        self.policy = Policy(obs_dim, config.policy_hidden, spec, config.init_log_std)
         self.critic = Critic(obs_dim, config.critic_hidden)
         if config.input_scaling == "task":
             center, scale = task.observation_normalizer()

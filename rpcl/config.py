@@ -92,6 +92,12 @@ class RPCLConfig:
     # "none" feeds raw observations, as the paper is silent.
     input_scaling: str = "task"
     entropy_coef: float = 0.01
+    # Initial log standard deviation of a continuous policy's Gaussian (the bias of its
+    # log-std outputs; None: the network's own initialisation, ≈ 0, i.e. std ≈ 1). White
+    # noise of std 1 reaches MountainCarContinuous' goal from 0.5 % of its start states
+    # within 1000 steps, std 3 (≈ bang-bang after clipping) from 10 %: with the −0.1 a²
+    # action cost the policy's spread collapses before the goal is ever seen.
+    init_log_std: float | None = None
     policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
     # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
     # "utility" stops once the learner's stereo utility has matched the demonstrations',
@@ -175,6 +181,10 @@ def validate(c: RPCLConfig) -> None:
     for name in ("reward_weight_decay", "entropy_coef", "reward_l2"):
         if not getattr(c, name) >= 0 or not math.isfinite(getattr(c, name)):
             bad(name, "must be a finite number >= 0")
+    if c.init_log_std is not None and not (
+        math.isfinite(c.init_log_std) and -5.0 <= c.init_log_std <= 2.0
+    ):
+        bad("init_log_std", "the initial log-std must lie in the policy's range [-5, 2]")
     if c.reward_grad_clip is not None and not (
         c.reward_grad_clip > 0 and math.isfinite(c.reward_grad_clip)
     ):

@@ -71,12 +71,21 @@ class Policy(nn.Module):
     network outputs a mean and a log standard deviation per dimension (the paper's
     2-128-2 on MountainCarContinuous), squashed into the action bounds when acting."""
 
-    def __init__(self, inputs: int, hidden: Sequence[int], action: ActionSpec) -> None:
+    def __init__(
+        self,
+        inputs: int,
+        hidden: Sequence[int],
+        action: ActionSpec,
+        init_log_std: float | None = None,
+    ) -> None:
         super().__init__()
         self.action = action
         self.discrete = action.discrete
         self.dim = action.n if action.discrete else 2 * action.shape[0]
         self.net = mlp(inputs, hidden, self.dim)
+        if init_log_std is not None and not self.discrete:
+            with torch.no_grad():  # the log-std half of the output layer's bias
+                self.net[-1].bias[self.dim // 2 :] = init_log_std
         if not self.discrete:
             self.register_buffer("low", torch.tensor(action.low, dtype=torch.float32))
             self.register_buffer("high", torch.tensor(action.high, dtype=torch.float32))

@@ -315,3 +315,13 @@ def test_default_rpcl_saturates_on_its_first_phi_step():
     learner = RPCL(task, default_config("mountaincar", episodes=2), demos, seed=0)
     stats = learner.train_episode()
     assert stats["reward_saturated_frac"] == 1.0 and stats["reward_degenerate"]
+
+
+def test_initial_log_std_sets_a_continuous_policys_exploration():
+    task = load_task("mountaincar-continuous")
+    wide = RPCL(task, default_config("mountaincar", init_log_std=1.0, reward_source="env"), None)
+    obs = torch.as_tensor(task.observe(task.evaluation_states(5)), dtype=torch.float32)
+    std = wide.policy.distribution(obs).base_dist.scale
+    np.testing.assert_allclose(std.detach().numpy(), np.e, rtol=0.2)  # bias 1 plus small weights
+    with pytest.raises(ConfigError, match="init_log_std"):
+        default_config("mountaincar", init_log_std=3.0)
