@@ -4,6 +4,7 @@
 
     rpcl bench [--preset quick|paper|FILE.toml] [--backend local|ray] [--workers W]
                [--out DIR] [--address RAY_ADDRESS]
+    rpcl bench --preset perf|perf-quick [--out DIR]   (benchmarks.perf: not a suite)
     rpcl bench check --against FILE [--results DIR | --out DIR]
 
 ``--preset`` defaults to ``quick`` and ``--out`` to ``results/<suite name>``. Re-running

@@ -15,6 +15,11 @@ a *limit* measured back to back in the same process (or the same run), and their
   demonstrator='lqr-paper')``): environment steps per second against raw single-copy
   ``mj_step`` (``frame_skip`` substeps per control step), and where the time goes (a
   cProfile of a second, identical run, summarised by function group);
+* **throughput** — issue 14's targets: RPCL training on the crazyflie (``pi``, the paper's
+  279 episodes) and the walker (``gait``, 2000 episodes at K = 200; 30 at K = 20 in quick
+  mode), every control step (the learner's and the demonstrator's) per CPU second against
+  raw one-copy ``mj_step``, the paper budgets' time, and a 1000-state MountainCar
+  evaluation of a learned policy against gymnasium's own environments;
 * **hot path** — the per-step cost of acting, ``Task.step`` and observing, each as a
   multiple of one raw ``mj_step`` control period;
 * **control** — drone MPC solve times (:func:`benchmarks.mpc_timing.mpc_timing`) and the
@@ -51,13 +56,21 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ("eval", "training", "hot_path", "control", "suite", "memory")
+SECTIONS = ("eval", "training", "throughput", "hot_path", "control", "suite", "memory")
 
 # Targets of the "Performance" issue.
 EVAL_WALL_TARGET_S = 1.5  # cart-pole: 1000 initial states x up to 1000 steps, LQR included
 TRAIN_EPISODES_TARGET = 5000
 TRAIN_WALL_TARGET_S = 60.0  # 5000 cart-pole RPCL episodes on one core
 MPC_SOLVE_TARGET_MS = 2.0
+# Targets of issue 14 ("Training throughput"): every training control step (the learner's
+# and the demonstrator's) against raw one-copy physics, and the paper's budgets in time.
+THROUGHPUT_TARGET = 0.25  # of raw one-copy mj_step throughput, crazyflie and walker
+PAPER_RUNS = {  # robot: (demonstrator, the paper's E, overrides, wall target in s)
+    "crazyflie": ("pi", 279, {}, 60.0),
+    "walker": ("gait", 2000, {"reward_steps": 200}, 1200.0),
+}
+MOUNTAINCAR_EVAL_TARGET_S = 0.5  # 1000 evaluation states, a learned policy included
 
 # (task id, demonstrator) of each paired-evaluation figure.
 EVAL_ROBOTS = (("cartpole", "lqr"), ("crazyflie", "pi"), ("walker", "gait"))
@@ -374,6 +387,158 @@ def training_figures(
         figures["wall_for_target_upper_s"] = wall + more * per_step
         figures["cpu_for_target_upper_s"] = cpu + more * cpu / max(1, steps)
     return figures
+
+
+# -- throughput (issue 14) -------------------------------------------------------------------
+def _robot_run(
+    robot: str,
+    demonstrator: str,
+    episodes: int,
+    overrides: dict[str, Any],
+    raw_steps: int,
+    seed: int,
+) -> dict[str, Any]:
+    """One RPCL training run (``train_run``) timed against raw one-copy ``mj_step``.
+
+    Throughput counts every control step the run simulated: the learner's own roll-outs
+    (θ and θ⁺, ``env_steps``) and the demonstrator's (``demonstrator_env_steps``). The raw
+    one-copy rate is measured before and after, and the faster is the limit; CPU-time
+    rates are reported beside wall-clock ones (on a shared machine CPU time is the better
+    estimate of a dedicated core).
+    """
+    import warnings
+
+    from robots import load_task
+    from rpcl.train import train_run
+
+    task = load_task(robot)
+    raw_before = raw_single_throughput(task, raw_steps)
+    with tempfile.TemporaryDirectory(prefix=f"rpcl-perf-{robot}-") as tmp:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+
+            def run(n: int, name: str) -> dict[str, Any]:
+                return train_run(robot, method="rpcl", demonstrator=demonstrator, seed=seed,
+                                 episodes=n, overrides=dict(overrides), out=Path(tmp) / name,
+                                 progress=False)  # fmt: skip
+
+            run(1, "warm")  # imports, the compiled kernels, the demonstrator's set-up
+            with _clock() as clock:
+                summary = run(episodes, "timed")
+    raw_after = raw_single_throughput(task, raw_steps)
+    learner = int(summary["env_steps"])
+    demo = int(summary.get("demonstrator_env_steps") or 0)
+    steps, wall, cpu = learner + demo, clock["wall_s"], clock["cpu_s"]
+    raw_wall = max(raw_before["steps_per_s"], raw_after["steps_per_s"])
+    raw_cpu = max(raw_before["cpu_steps_per_s"], raw_after["cpu_steps_per_s"])
+    return {
+        "robot": robot,
+        "demonstrator": demonstrator,
+        "episodes": int(summary["episodes"]),
+        "overrides": dict(overrides),
+        "reward_steps": int(overrides.get("reward_steps", 1)),
+        "learner_steps": learner,
+        "demonstrator_steps": demo,
+        "demonstrations": summary.get("demonstrations"),
+        "control_steps": steps,
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
+        "cpu_share": clock["cpu_share"],
+        "steps_per_s": steps / wall,
+        "cpu_steps_per_s": steps / max(cpu, 1e-9),
+        "raw_single_steps_per_s": raw_wall,
+        "raw_single_cpu_steps_per_s": raw_cpu,
+        "ratio_to_raw": steps / wall / raw_wall,
+        "cpu_ratio_to_raw": steps / max(cpu, 1e-9) / raw_cpu,
+    }
+
+
+def mountaincar_eval_figures(states: int = 1000, gym_states: int = 100) -> dict[str, Any]:
+    """A 1000-state MountainCar evaluation, both variants, against gymnasium's own envs.
+
+    The evaluated policy is an untrained RPCL network (the paper's 128 hidden units,
+    greedy, through :class:`rpcl.checkpoint.LearnedPolicy`): it rarely reaches the goal,
+    so most episodes run the full 1000 steps, the slow case. The limit is the previous
+    simulator, one gymnasium environment per copy, stepped with the same policy on the
+    first ``gym_states`` states and scaled to ``states`` (labelled so).
+    """
+    import torch
+
+    from robots import load_task
+    from rpcl.checkpoint import LearnedPolicy
+    from rpcl.config import default_config
+    from rpcl.evaluation import evaluate, rollout
+    from rpcl.networks import Policy
+
+    out: dict[str, Any] = {}
+    for task_id in ("mountaincar", "mountaincar-continuous"):
+        task = load_task(task_id)
+        torch.manual_seed(0)
+        config = default_config(task.name)
+        net = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
+        center, scale = task.observation_normalizer()
+        net.net[0].set(center, scale)
+        policy = LearnedPolicy(net)
+        evaluate(task, policy, 10)  # warm-up
+        with _clock() as clock:
+            result = evaluate(task, policy, states)
+        steps = int(result.lengths.sum())
+        make = task.make_simulator
+        task.make_simulator = task.gymnasium_simulator  # type: ignore[method-assign]
+        try:
+            with _clock() as gym_clock:
+                gym = rollout(task, policy, task.evaluation_states(gym_states))
+        finally:
+            task.make_simulator = make  # type: ignore[method-assign]
+        scale_up = states / gym_states
+        out[task_id] = {
+            "states": states,
+            "control_steps": steps,
+            "mean_length": steps / states,
+            "wall_time_s": clock["wall_s"],
+            "cpu_share": clock["cpu_share"],
+            "gym_states": gym_states,
+            "gym_wall_time_s": gym_clock["wall_s"],
+            "gym_wall_for_states_s": gym_clock["wall_s"] * scale_up,
+            "gym_mean_length": float(gym.lengths.mean()),
+            "speedup_vs_gym": gym_clock["wall_s"] * scale_up / max(clock["wall_s"], 1e-9),
+        }
+    return out
+
+
+def throughput_figures(
+    runs: dict[str, tuple[str, int, dict[str, Any]]] | None = None,
+    raw_steps: int = 20_000,
+    mountaincar_states: int = 1000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Issue 14's figures: training throughput on the drone and the walker against raw
+    one-copy physics, the paper's budgets in wall time, and MountainCar's evaluation.
+
+    ``runs`` maps a robot to ``(demonstrator, episodes, overrides)``; by default the
+    paper's budgets (:data:`PAPER_RUNS`). A run at the paper's ``E`` and ``K`` is the
+    budget's time; any other run gives the throughput only.
+    """
+    runs = runs or {r: (d, e, o) for r, (d, e, o, _) in PAPER_RUNS.items()}
+    registered = _registered()
+    out: dict[str, Any] = {"runs": {}, "skipped": []}
+    for robot, (demonstrator, episodes, overrides) in runs.items():
+        if robot not in registered:
+            out["skipped"].append(f"{robot}: robot not registered")
+            continue
+        fig = _robot_run(robot, demonstrator, episodes, overrides, raw_steps, seed)
+        paper = PAPER_RUNS.get(robot)
+        fig["paper_budget"] = bool(
+            paper
+            and episodes == paper[1]
+            and fig["reward_steps"] == paper[2].get("reward_steps", 1)
+        )
+        out["runs"][robot] = fig
+    if "mountaincar" in registered:
+        out["mountaincar_eval"] = mountaincar_eval_figures(
+            mountaincar_states, min(100, mountaincar_states)
+        )
+    return out
 
 
 # -- hot path -------------------------------------------------------------------------------
@@ -830,6 +995,51 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
                 + (f"; task wrapper {p['env_wrapper_share']:.2f}" if group == "bookkeeping"
                    else ""),
             ))  # fmt: skip
+    tp = fig.get("throughput") or {}
+    for robot, r in (tp.get("runs") or {}).items():
+        k = f", K = {r['reward_steps']}" if r["reward_steps"] > 1 else ""
+        rows.append(_row(
+            f"training rpcl {robot}: all control steps per CPU s ({r['episodes']} ep{k})",
+            r["cpu_steps_per_s"], "steps/s",
+            f"raw 1-copy mj_step per CPU s {r['raw_single_cpu_steps_per_s']:,.0f}/s",
+            r["cpu_ratio_to_raw"], f"≥ {THROUGHPUT_TARGET:.0%} of raw",
+            r["cpu_ratio_to_raw"] >= THROUGHPUT_TARGET,
+            f"{r['learner_steps']:,} learner + {r['demonstrator_steps']:,} demonstrator "
+            f"steps; wall {r['steps_per_s']:,.0f}/s = {r['ratio_to_raw']:.2f} of raw wall "
+            f"{r['raw_single_steps_per_s']:,.0f}/s (cpu share {r['cpu_share']:.2f})",
+        ))  # fmt: skip
+        target = PAPER_RUNS.get(robot)
+        if target:
+            _, paper_e, paper_o, wall_target = target
+            budget = f"E = {paper_e}" + (f", K = {paper_o['reward_steps']}" if paper_o else "")
+            if r["paper_budget"]:
+                physics = r["control_steps"] / r["raw_single_cpu_steps_per_s"]
+                rows.append(_row(
+                    f"training rpcl {robot}: CPU time at the paper's {budget}", r["cpu_time_s"],
+                    "s", f"physics alone {physics:.0f} s (the run's steps at the raw rate)",
+                    r["cpu_time_s"] / max(physics, 1e-9), f"≤ {wall_target:.0f} s",
+                    r["cpu_time_s"] <= wall_target,
+                    f"measured; wall {r['wall_time_s']:.0f} s at cpu share {r['cpu_share']:.2f}",
+                ))  # fmt: skip
+            else:
+                rows.append(_row(
+                    f"training rpcl {robot}: time at the paper's {budget}", None, "s", "—",
+                    None, f"≤ {wall_target:.0f} s", None,
+                    f"not measured: this run had E = {r['episodes']}, K = {r['reward_steps']}"
+                    " (quick mode); the full perf preset runs the paper's budget",
+                ))  # fmt: skip
+    for task_id, m in (tp.get("mountaincar_eval") or {}).items():
+        rows.append(_row(
+            f"eval {task_id}: {m['states']} states, untrained RPCL net (wall)",
+            m["wall_time_s"], "s",
+            f"gymnasium envs {m['gym_wall_for_states_s']:.1f} s (from {m['gym_states']} states)",
+            m["wall_time_s"] / max(m["gym_wall_for_states_s"], 1e-9),
+            f"≤ {MOUNTAINCAR_EVAL_TARGET_S} s", m["wall_time_s"] <= MOUNTAINCAR_EVAL_TARGET_S,
+            f"{m['control_steps']:,} control steps (mean {m['mean_length']:.0f}); "
+            f"{m['speedup_vs_gym']:.0f}x gymnasium; cpu share {m['cpu_share']:.2f}",
+        ))  # fmt: skip
+    for note in tp.get("skipped") or []:
+        rows.append(_row("throughput", None, "", "—", None, "—", None, note))
     hp = fig.get("hot_path")
     if hp:
         us = hp["us_per_step"]
@@ -1018,6 +1228,17 @@ def run_perf(
             if quick
             else {"episodes": TRAIN_EPISODES_TARGET, "profile_episodes": 1000}
         ),
+        # The drone's paper budget (279 episodes, ~1 min) runs in both modes; the walker's
+        # (2000 episodes, K = 200) only in the full mode, quick mode measures its throughput
+        # on 30 episodes at K = 20.
+        "throughput": {
+            "runs": {
+                "crazyflie": ("pi", 279, {}),
+                "walker": ("gait", 30, {"reward_steps": 20})
+                if quick
+                else ("gait", 2000, {"reward_steps": 200}),
+            },
+        },
         "hot_path": {"steps": 10_000 if quick else 30_000},
         "control": {"mpc_states": 2 if quick else 5, "walker_steps": 300 if quick else 1000},
         "suite": {
@@ -1032,6 +1253,7 @@ def run_perf(
     functions: dict[str, Callable[..., dict[str, Any]]] = {
         "eval": eval_figures,
         "training": training_figures,
+        "throughput": throughput_figures,
         "hot_path": hot_path_figures,
         "control": control_figures,
         "suite": suite_scaling,

@@ -7,8 +7,8 @@
     rpcl record ROBOT --demonstrator NAME --episodes N --out FILE [--seed S] [--set k=v ...]
     rpcl train ROBOT --demonstrator NAME [--method M] [--seed S] [--episodes E] [--out DIR]
                [--set key=value ...]
-    rpcl bench [--preset quick|paper] [--backend local|ray] [--workers W] [--out DIR]
-               [--address RAY_ADDRESS]
+    rpcl bench [--preset quick|paper|FILE|perf|perf-quick] [--backend local|ray]
+               [--workers W] [--out DIR] [--address RAY_ADDRESS]
     rpcl bench check --against FILE [--results DIR | --out DIR]
 
 This is wiring: it resolves names through the registries (robots, demonstrators) and calls
@@ -432,7 +432,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("bench", **sub_kw, help="run a benchmark suite (resumes finished work)")
-    p.add_argument("--preset", default="quick", metavar="quick|paper", help="default: quick")
+    p.add_argument(
+        "--preset",
+        default="quick",
+        metavar="PRESET",
+        help="a suite: quick (default), paper, or a suite FILE.toml; or the performance "
+        "figures (not a suite; each figure beside a limit measured in the same run, "
+        "written to --out, default results/perf): perf (every figure, the paper's "
+        "training budgets on the crazyflie and the walker included) or "
+        "perf-quick (shorter runs, the walker's budget not run)",
+    )
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="W")
     p.add_argument("--out", default=None, metavar="DIR", help="results directory")

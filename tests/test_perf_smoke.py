@@ -65,3 +65,26 @@ def test_unknown_section_is_a_value_error():
         assert "nope" in str(exc)
     else:
         raise AssertionError("expected ValueError")
+
+
+def test_throughput_section_tiny():
+    """Issue 14's section on tiny runs: every control step counted, the quick-mode budget
+    row marked not measured, MountainCar's batch faster than gymnasium's envs."""
+    tp = perf.throughput_figures(
+        runs={"crazyflie": ("pi", 1, {}), "walker": ("gait", 1, {"reward_steps": 2})},
+        raw_steps=300,
+        mountaincar_states=50,
+    )
+    for robot in ("crazyflie", "walker"):
+        r = tp["runs"][robot]
+        assert r["control_steps"] == r["learner_steps"] + r["demonstrator_steps"]
+        assert r["demonstrator_steps"] > 0 and r["cpu_ratio_to_raw"] > 0
+        assert r["paper_budget"] is False
+    assert tp["runs"]["walker"]["demonstrations"] >= 2  # one batch of K = 2
+    for m in tp["mountaincar_eval"].values():
+        assert m["states"] == 50 and m["control_steps"] >= 50
+        assert m["speedup_vs_gym"] > 1.0
+    rows = perf.build_rows({"throughput": tp})
+    budget = [r for r in rows if "paper's" in r["figure"]]
+    assert len(budget) == 2 and all(r["value"] is None and r["met"] is None for r in budget)
+    assert sum("all control steps" in r["figure"] for r in rows) == 2
