@@ -45,11 +45,12 @@ so older results stay readable and simply have no snapshot scores.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sqlite3
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,24 +139,6 @@ CREATE TABLE IF NOT EXISTS sessions (
 """
 
 Key = tuple[str, str, str, int, str]
-
-
-def _check_file(path: Path) -> None:
-    """Refuse a file that cannot be a store before SQLite touches it (a zero-length file
-    would otherwise be taken for an empty store, and a foreign one overwritten)."""
-    if not path.is_file():
-        raise StoreError(f"result store {path} is not a file")
-    size = path.stat().st_size
-    if size == 0:
-        raise StoreError(
-            f"result store {path} is empty (0 bytes): truncated, or not a store; {_recover(path)}"
-        )
-    with path.open("rb") as fh:
-        header = fh.read(len(SQLITE_HEADER))
-    if header != SQLITE_HEADER:
-        raise StoreError(
-            f"{path} is not an SQLite database (damaged, or another kind of file); {_recover(path)}"
-        )
 
 
 # ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; <where the last
@@ -296,23 +279,88 @@ def _recover(path: Path) -> str:
     )
 
 
+def _check_file(path: Path) -> None:
+    """Refuse a file that cannot be a store before SQLite touches it (a zero-length file
+    would otherwise be taken for an empty store, and a foreign one overwritten)."""
+    if not path.is_file():
+        raise StoreError(f"result store {path} is not a file")
+    size = path.stat().st_size
+    if size == 0:
+        raise StoreError(
+            f"result store {path} is empty (0 bytes): truncated, or not a store; {_recover(path)}"
+        )
+    with path.open("rb") as fh:
+        header = fh.read(len(SQLITE_HEADER))
+    if header != SQLITE_HEADER:
+        raise StoreError(
+            f"{path} is not an SQLite database (damaged, or another kind of file); {_recover(path)}"
+        )
+
+
+def _reading(method: Callable[..., Any]) -> Callable[..., Any]:
+    """A reader whose undecodable rows (damaged JSON, values of the wrong type) raise
+    :class:`StoreError` naming the file, not a bare decoding error."""
+
+    @functools.wraps(method)
+    def read(self: ResultStore, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except (ValueError, TypeError, KeyError, IndexError) as exc:
+            if isinstance(exc, StoreError):
+                raise
+            raise StoreError(
+                f"result store {self.path} holds a damaged record ({type(exc).__name__}: "
+                f"{' '.join(str(exc).split())[:120]}); {_recover(self.path)}"
+            ) from None
+
+    return read
+
+
 class _Connection:
-    """A ``sqlite3`` connection whose errors are :class:`StoreError` naming the file."""
+    """A ``sqlite3`` connection whose errors are :class:`StoreError` naming the file (also
+    those met while fetching rows, e.g. text that is not UTF-8 in a damaged page)."""
 
     def __init__(self, conn: sqlite3.Connection, path: Path) -> None:
         self.conn = conn
         self.path = path
 
-    def execute(self, sql: str, args: tuple | list = ()) -> sqlite3.Cursor:
+    def error(self, exc: Exception) -> StoreError:
+        text = str(exc)
+        operational = isinstance(exc, sqlite3.OperationalError)
+        if operational and not ("malformed" in text or "not a database" in text):
+            # locked, read-only, out of disk: the file is not at fault
+            return StoreError(f"result store {self.path}: {text}")
+        return StoreError(f"result store {self.path} is damaged ({text}); {_recover(self.path)}")
+
+    def execute(self, sql: str, args: tuple | list = ()) -> _Cursor:
         try:
-            return self.conn.execute(sql, args)
-        except sqlite3.DatabaseError as exc:
-            raise StoreError(
-                f"result store {self.path} is damaged ({exc}); {_recover(self.path)}"
-            ) from None
+            return _Cursor(self.conn.execute(sql, args), self)
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
+            raise self.error(exc) from None
 
     def close(self) -> None:
         self.conn.close()
+
+
+class _Cursor:
+    """The rows of one statement, fetched under :class:`_Connection`'s error handling."""
+
+    def __init__(self, cursor: sqlite3.Cursor, conn: _Connection) -> None:
+        self.cursor = cursor
+        self.conn = conn
+        self.lastrowid = cursor.lastrowid
+
+    def fetchone(self) -> Any:
+        try:
+            return self.cursor.fetchone()
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
+            raise self.conn.error(exc) from None
+
+    def fetchall(self) -> list[Any]:
+        try:
+            return self.cursor.fetchall()
+        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
+            raise self.conn.error(exc) from None
 
 
 class ResultStore:
@@ -521,6 +569,7 @@ class ResultStore:
                 "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (key, json.dumps(value))
             )
 
+    @_reading
     def get_meta(self, key: str, default: Any = None) -> Any:
         row = self._conn.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
         return json.loads(row["value"]) if row else default
@@ -591,6 +640,7 @@ class ResultStore:
         ids = {r[0] for r in rows}
         return [s for s in self.sessions() if s["id"] in ids]
 
+    @_reading
     def sessions(self) -> list[dict[str, Any]]:
         if "sessions" not in self._tables:  # an old store opened read-only
             return []
@@ -625,6 +675,7 @@ class ResultStore:
         ).fetchall()
         return {tuple(r)[:5] for r in rows if divergence(r["error"])}  # type: ignore[misc]
 
+    @_reading
     def records(self, status: str | None = None, with_scores: bool = True) -> list[CellRecord]:
         """Every stored cell (oldest first), optionally only those with ``status``."""
         query = "SELECT * FROM cells"

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_bench_check import fake_store, write_reference
 
 from benchmarks.report import main as report_main
@@ -192,3 +194,36 @@ def test_a_killed_session_is_recognised_on_restart(tmp_path, run_cli):
     assert first["status"] == "killed" and first["finished_at"] > started
     assert second["status"] == "complete"
     assert not (out / ".rpcl-bench.pid").exists()
+
+
+@pytest.fixture(scope="module")
+def good_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("good")
+    with ResultStore(_good_store(out)) as s:
+        s.end_session(s.begin_session(**_session()), "complete", 0, 0)
+    return out / STORE_NAME
+
+
+@settings(max_examples=300)
+@given(
+    cut=st.integers(0, 40_000),
+    flips=st.lists(st.tuples(st.integers(0, 10**6), st.integers(1, 255)), max_size=6),
+)
+def test_fuzz_damaged_store_bytes(tmp_path, good_store, cut, flips):
+    good = good_store.read_bytes()
+    data = bytearray(good[: max(0, len(good) - cut)])
+    for pos, xor in flips:
+        if data:
+            data[pos % len(data)] ^= xor
+    path = tmp_path / "fuzz" / STORE_NAME
+    path.parent.mkdir(exist_ok=True)
+    path.write_bytes(bytes(data))
+    try:
+        with ResultStore(path, readonly=True) as s:
+            s.records()
+            s.sessions()
+            s.get_meta("schema_version")
+            s.done_keys()
+    except StoreError:
+        pass
+    assert path.read_bytes() == bytes(data)  # a reader never changes it
