@@ -377,13 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the first N states of the fixed set (default: all 1000)",
     )
     p.add_argument("--json", metavar="FILE", help="write the result record to FILE")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="key=value",
-        help="demonstrator parameter, repeatable. " + SET_GRAMMAR,
-    )
+    _add_set(p, "demonstrator parameter")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser(
@@ -397,13 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=0, metavar="S", help="training seed (task.training_rng)"
     )
     p.add_argument("--no-actions", action="store_true", help="keep states only")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="key=value",
-        help="demonstrator parameter, repeatable. " + SET_GRAMMAR,
-    )
+    _add_set(p, "demonstrator parameter")
     p.set_defaults(func=cmd_record)
 
     p = sub.add_parser(
@@ -421,14 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes", type=_positive_int, default=None, metavar="E", help="training episodes"
     )
     p.add_argument("--out", default=None, metavar="DIR", help="checkpoint directory")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="key=value",
-        help="hyper-parameter (an RPCLConfig field, paper_literal=true) or baseline setting, "
-        "repeatable. " + SET_GRAMMAR,
-    )
+    _add_set(p, "hyper-parameter (an RPCLConfig field, paper_literal=true) or baseline setting")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("bench", **sub_kw, help="run a benchmark suite (resumes finished work)")
@@ -456,6 +437,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--results", default=None, metavar="DIR", help="same as --out")
     return parser
+
+
+def _add_set(parser: argparse.ArgumentParser, what: str) -> None:
+    """The repeatable ``--set key=value`` option (:mod:`rpcl.schema`'s one grammar)."""
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help=f"{what}, repeatable. {SET_GRAMMAR}",
+    )
 
 
 def _show_warning(message: Any, category: type, *args: Any, **kwargs: Any) -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from robots import RobotError
-from rpcl.schema import SchemaError, check_value, dataclass_types, parse_assignments
+from rpcl.schema import SchemaError, check_values, dataclass_types, parse_assignments
 
 
 class ConfigError(RobotError):
@@ -288,16 +288,10 @@ def check_config_values(values: dict[str, Any]) -> dict[str, Any]:
     """Every key a hyper-parameter and every value of its field's type (strict: no string
     or float becomes an int, numbers finite); lists become tuples. Ranges are
     :func:`validate`'s."""
-    types = config_types()
-    out = {}
-    for key, value in values.items():
-        if key not in types:
-            raise ConfigError(f"unknown hyper-parameter {key!r}; known: {', '.join(sorted(types))}")
-        try:
-            out[key] = check_value(value, types[key])
-        except SchemaError as exc:
-            raise ConfigError(f"hyper-parameter {key}={value!r}: {exc}") from None
-    return out
+    try:
+        return check_values(values, config_types(), "hyper-parameter")
+    except SchemaError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def make_config(values: dict[str, Any]) -> RPCLConfig:

@@ -36,6 +36,7 @@ from robots import RobotError
 __all__ = [
     "SchemaError",
     "check_value",
+    "check_values",
     "dataclass_types",
     "describe",
     "parse_assignments",
@@ -229,6 +230,41 @@ def _bare(raw: str, kinds: set[Any]) -> Any:
         except json.JSONDecodeError:
             pass
     return raw
+
+
+def check_values(
+    values: Mapping[str, Any], types_: Mapping[str, Any], what: str = "setting"
+) -> dict[str, Any]:
+    """Every key known and every value of its type (:func:`check_value`).
+
+    Parameters
+    ----------
+    values
+        ``{key: value}`` (from TOML, JSON or code).
+    types_
+        ``{key: type}`` of what may be set.
+    what
+        What the keys are, for messages (``hyper-parameter``).
+
+    Returns
+    -------
+    dict
+        ``{key: typed value}``.
+
+    Raises
+    ------
+    SchemaError
+        ``unknown {what} 'key'; known: ...`` or ``{what} key=value: why``.
+    """
+    out = {}
+    for key, value in values.items():
+        if key not in types_:
+            raise SchemaError(f"unknown {what} {key!r}; known: {', '.join(sorted(types_))}")
+        try:
+            out[key] = check_value(value, types_[key])
+        except SchemaError as exc:
+            raise SchemaError(f"{what} {key}={value!r}: {exc}") from None
+    return out
 
 
 def parse_assignments(

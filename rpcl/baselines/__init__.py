@@ -43,7 +43,7 @@ from rpcl.demonstrations import (
     training_initial_states,
 )
 from rpcl.evaluation import Policy
-from rpcl.schema import SchemaError, check_value, dataclass_types, parse_assignments
+from rpcl.schema import SchemaError, check_values, dataclass_types, parse_assignments
 
 __all__ = [
     "BASELINES",
@@ -149,13 +149,10 @@ def baseline_config(
         config = default_config(task.name, **{**RPCL_DEFAULTS.get(method, {}), **rest})
     except ConfigError as exc:
         raise _with_own_names(exc, method) from None
-    types = setting_types(method)
-    typed = {}
-    for key, value in mine.items():
-        try:
-            typed[key] = check_value(value, types[key])
-        except SchemaError as exc:
-            raise ConfigError(f"{method} setting {key}={value!r}: {exc}") from None
+    try:
+        typed = check_values(mine, setting_types(method), f"{method} setting")
+    except SchemaError as exc:
+        raise ConfigError(str(exc)) from None
     settings = settings_class(method)(**typed)
     return config, settings
 
