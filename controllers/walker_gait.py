@@ -171,8 +171,9 @@ class WalkerModel:
         n = len(state)
         foot_z, ankle_x = np.empty((n, 2)), np.empty((n, 2))
         com_x, com_vx = np.empty(n), np.empty(n)
-        ff = np.empty((n, NQ))
-        mass = np.empty((n, NQ, NQ))
+        gravity = np.empty((n, NQ))
+        jacobian = np.empty((n, 3, NQ))
+        crba = np.empty((n, NQ, NQ))
         frame_ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i in range(n):
             q, v = state[i, :NQ], state[i, NQ:]
@@ -185,13 +186,20 @@ class WalkerModel:
                 ankle_x[i, leg] = data.oMi[self.ankle_joints[leg]].translation[0]
             pin.centerOfMass(model, data, q, v)
             com_x[i], com_vx[i] = data.com[0][0], data.vcom[0][0]
-            g = pin.computeGeneralizedGravity(model, data, q)
+            gravity[i] = pin.computeGeneralizedGravity(model, data, q)
             J = pin.getFrameJacobian(model, data, self.foot_frames[stance[i]], frame_ref)
-            Jp = J[[0, 2, 4]]  # the planar wrench: force x, force z, moment about y
-            wrench = np.linalg.solve(Jp[:, :3].T, g[:3])  # balances the unactuated root
-            ff[i] = g - Jp.T @ wrench
-            M = pin.crba(model, data, q)
-            mass[i] = np.triu(M) + np.triu(M, 1).T
+            jacobian[i] = J[[0, 2, 4]]  # the planar wrench: force x, force z, moment about y
+            crba[i] = pin.crba(model, data, q)  # the upper triangle is M
+        # Per row as before, batched: LAPACK solves each 3 x 3 system as one call per row
+        # would, and the mass matrix is mirrored from CRBA's upper triangle as
+        # np.triu(M) + np.triu(M, 1).T did (x + 0.0 for each entry, the same numbers).
+        wrench = np.linalg.solve(
+            np.swapaxes(jacobian[:, :, :3], 1, 2), gravity[:, :3, None]
+        )  # balances the unactuated root
+        ff = np.empty((n, NQ))
+        for i in range(n):
+            ff[i] = gravity[i] - jacobian[i].T @ wrench[i, :, 0]
+        mass = np.where(_UPPER, crba, np.swapaxes(crba, 1, 2)) + 0.0
         return {
             "foot_z": foot_z,
             "ankle_x": ankle_x,
@@ -200,6 +208,9 @@ class WalkerModel:
             "ff": ff,
             "M": mass,
         }
+
+
+_UPPER = np.triu(np.ones((NQ, NQ), dtype=bool))  # on and above the diagonal
 
 
 def torso_inertia(model: Any) -> float:
