@@ -53,4 +53,4 @@ def load_demonstrator(name: str, task: Task, **params) -> Demonstrator:
             f"unknown demonstrator {name!r} for {task.name!r}; "
             f"available: {', '.join(demonstrators_for(task.name)) or 'none'}"
         )
-    return _load(eps[name])(task, **params)
+    return _load(eps[name]).for_task(task)(task, **params)

@@ -1,92 +1,110 @@
-"""LQR demonstrators for the cart-pole.
+"""LQR demonstrators.
 
-:class:`CartPoleLQR` is derived from the robot's model: the Pinocchio model read from
-``robots/cartpole/model.xml`` is linearised about the upright equilibrium with analytical
-derivatives (``pin.computeABADerivatives``), discretised at the control period, and the gain
-computed by python-control's ``dlqr``. :class:`PaperCartPoleLQR` is the fixed gain printed
-in the paper (Section 4.1), kept as its own demonstrator because it leaves headroom.
+:class:`LQR` (``lqr``) drives any MuJoCo robot from its task spec alone: the Pinocchio model
+of its MJCF is linearised about the task's operating point with analytical derivatives
+(``pin.computeABADerivatives``, :mod:`controllers.linear`), discretised at the control
+period, and the gain computed by python-control's ``dlqr``. :class:`PaperCartPoleLQR` is
+the fixed gain printed in the paper (Section 4.1), kept as its own demonstrator because it
+leaves headroom. :func:`linearize_upright` is the cart-pole's linearisation about
+``q = v = 0`` as first written (kept: tests check it against finite differences).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import control
 import numpy as np
-import pinocchio as pin
 
 from controllers.base import Demonstrator
+from controllers.linear import bryson_weights, linearize
 from robots import RobotError, Task
 
 
 def linearize_upright(task: Task) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time ``(A, B)`` of the cart-pole about ``q = v = 0``, state ``(q, v)``.
 
-    ``B`` maps one unit of actuator control (``ctrl``) to state derivatives: the actuator's
-    gear (from the MuJoCo model of the same MJCF) times ``M^-1``.
+    The generic :func:`controllers.linear.linearize` at the cart-pole's operating point (the
+    centre of its initial states, upright at rest); ``B`` maps one unit of actuator control
+    (``ctrl``) to state derivatives: the actuator's gear times ``M⁻¹``.
     """
-    model = task.pinocchio_model()
-    data = model.createData()
-    q, v, tau = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
-    pin.computeABADerivatives(model, data, q, v, tau)
-    minv = np.array(data.Minv)
-    minv = np.triu(minv) + np.triu(minv, 1).T  # Pinocchio fills the upper triangle only
-    gear = task.model.actuator_gear[:, 0]
-    # Actuator transmission: generalized force per unit control, one column per actuator.
-    tau_per_ctrl = np.zeros((model.nv, task.model.nu))
-    for k in range(task.model.nu):
-        tau_per_ctrl[task.model.jnt_dofadr[task.model.actuator_trnid[k, 0]], k] = gear[k]
-    nv = model.nv
-    A = np.block([[np.zeros((nv, nv)), np.eye(nv)], [data.ddq_dq, data.ddq_dv]])
-    B = np.vstack([np.zeros((nv, task.model.nu)), minv @ tau_per_ctrl])
-    return A, B
+    lin = linearize(task)
+    if np.any(lin.x0 != 0):
+        raise RobotError(f"{task.task_id}: the operating point is not q = v = 0")
+    return lin.A, lin.B
 
 
-class CartPoleLQR(Demonstrator):
-    """Discrete-time LQR on the linearised model, ``u = -K x`` with ``x = (x, θ, ẋ, θ̇)``.
+class LQR(Demonstrator):
+    """Discrete-time LQR for any MuJoCo robot, derived from its task spec alone.
 
-    Weights by Bryson's rule from the task's own limits: ``Q_ii = 1 / x_i,max²`` with the
-    failure thresholds for position (2.4 m) and angle (12°), 1 m/s and 1 rad/s for the
-    velocities; ``R = 1 / u_max² = 1`` (one unit of control is the full 10 N). The discrete
-    variant pushes right when ``u >= 0`` and left otherwise (the paper's rule); the
-    continuous variant saturates ``u`` at the actuator limit.
+    The model is :func:`controllers.linear.linearize` of the task: the Pinocchio model
+    linearised about the operating point (by default the centre of the initial-state
+    distribution), with the actuator command that holds it there, discretised at the control
+    period. The control is ``u = u₀ − K (x − x₀)``, clipped to the actuators' range;
+    a discrete variant takes the action whose control is nearest to ``u`` (for the cart-pole:
+    push right when ``u ≥ 0``, the paper's rule).
+
+    Weights by Bryson's rule from the task's own limits (:func:`controllers.linear.bryson_weights`):
+    for the cart-pole the failure thresholds for position (2.4 m) and angle (12°), 1 m/s and
+    1 rad/s for the velocities (its ``observation_scale``), ``R = 1 / u_max² = 1``.
+
+    Parameters
+    ----------
+    task
+        Any task :func:`~controllers.linear.linearize` accepts.
+    q_weights
+        Diagonal of ``Q`` (one per state component, MuJoCo order); default Bryson's rule.
+    r
+        Diagonal of ``R``: one number for every input, or one per input; default Bryson's rule.
     """
 
     name = "lqr"
-    robots = ("cartpole",)
-    description = "LQR on the linearised Pinocchio model (python-control dlqr)"
+    robots = None  # generic
+    description = "LQR on the Pinocchio model linearised at the operating point (python-control)"
 
-    def __init__(self, task: Task, q_weights: tuple[float, ...] | None = None, r: float = 1.0):
+    def __init__(
+        self,
+        task: Task,
+        q_weights: Sequence[float] | None = None,
+        r: float | Sequence[float] | None = None,
+    ) -> None:
         super().__init__(task)
-        if q_weights is None:
-            q_weights = (
-                1 / task.x_threshold**2,
-                1 / task.theta_threshold**2,
-                1.0,
-                1.0,
+        self.linear = lin = linearize(task)
+        q_default, r_default = bryson_weights(task, lin)
+        q = q_default if q_weights is None else np.asarray(q_weights, dtype=np.float64)
+        rr = r_default if r is None else np.broadcast_to(np.asarray(r, dtype=np.float64), (lin.nu,))
+        if q.shape != (lin.nx,) or np.any(q < 0) or np.any(rr <= 0):
+            raise RobotError(
+                f"lqr: need {lin.nx} non-negative Q weights (one per state component "
+                f"{task.state_names}) and R > 0 ({lin.nu} input(s))"
             )
-        if len(q_weights) != 4 or min(q_weights) < 0 or r <= 0:
-            raise RobotError("lqr: need four non-negative Q weights and R > 0")
-        self.q_weights, self.r = tuple(float(w) for w in q_weights), float(r)
-        A, B = linearize_upright(task)
-        sys_d = control.c2d(control.ss(A, B, np.eye(4), np.zeros((4, 1))), task.control_period)
-        self.Ad, self.Bd = np.asarray(sys_d.A), np.asarray(sys_d.B)
-        K, _, _ = control.dlqr(self.Ad, self.Bd, np.diag(self.q_weights), np.array([[self.r]]))
-        self.K = np.asarray(K)  # (1, 4), acting on the state (x, θ, ẋ, θ̇)
-        self.u_max = float(task.model.actuator_ctrlrange[0, 1])
+        self.q_weights, self.r_weights = q, np.array(rr)
+        self.Ad, self.Bd = lin.Ad, lin.Bd
+        try:
+            K, _, _ = control.dlqr(self.Ad, self.Bd, np.diag(q), np.diag(self.r_weights))
+        except Exception as exc:  # e.g. a Q that leaves an unstable mode unobserved
+            raise RobotError(
+                f"lqr: {task.task_id}: the Riccati equation has no solution: {exc}"
+            ) from None
+        self.K = np.asarray(K)  # (nu, nx) on the state deviation, MuJoCo order
 
     def control(self, state: np.ndarray) -> np.ndarray:
-        """The unsaturated LQR control ``u = -K x`` for a batch of states, shape ``(B,)``."""
-        return -(state @ self.K.T)[:, 0]
+        """The unsaturated LQR input ``u₀ − K (x − x₀)`` for a batch of states, ``(B, nu)``."""
+        return self.linear.u0 - self.linear.error(state) @ self.K.T
 
     def act(self, observation: np.ndarray, state: np.ndarray) -> np.ndarray:
-        u = self.control(state)
-        if self.task.action_spec.discrete:
-            return (u >= 0).astype(np.int64)
-        return np.clip(u, -self.u_max, self.u_max)[:, None]
+        return self.linear.to_action(self.control(state), self.task)
 
     def params(self) -> dict[str, Any]:
-        return {"Q": list(self.q_weights), "R": self.r, "K": self.K.ravel().tolist()}
+        r = self.r_weights.tolist()
+        return {
+            "Q": self.q_weights.tolist(),
+            "R": r[0] if len(r) == 1 else r,
+            "K": self.K.ravel().tolist(),
+            "operating_point": self.linear.x0.tolist(),
+            "holding_input": self.linear.u0.tolist(),
+        }
 
 
 class PaperCartPoleLQR(Demonstrator):
@@ -112,3 +130,8 @@ class PaperCartPoleLQR(Demonstrator):
 
     def params(self) -> dict[str, Any]:
         return {"K": self.K.tolist()}
+
+
+# The class's name before ``lqr`` became generic; installed entry-point metadata written by
+# older checkouts still points here.
+CartPoleLQR = LQR

@@ -7,8 +7,19 @@
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
-from importlib.metadata import entry_points
+
+# Headless rendering: without a display, MuJoCo's default GLFW backend cannot open a context,
+# while EGL renders off-screen. MuJoCo reads MUJOCO_GL when it is first imported, hence here,
+# before any robot module imports mujoco; a value the user set is kept.
+if sys.platform.startswith("linux") and not (
+    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+from importlib.metadata import EntryPoint, entry_points
+from pathlib import Path
 
 from robots.base import (
     ABSORBING_SUFFIX,
@@ -22,6 +33,7 @@ from robots.base import (
 )
 
 ENTRY_POINT_GROUP = "rpcl.robots"
+OWN_DISTRIBUTION = "rpcl-bench"  # the distribution whose robots win a name clash
 
 __all__ = [
     "ABSORBING_SUFFIX",
@@ -32,49 +44,123 @@ __all__ = [
     "Simulator",
     "StepResult",
     "Task",
+    "check_robot",
     "is_absorbing",
     "load_task",
     "robot_classes",
+    "robot_problems",
     "split_task_id",
     "states_hash",
     "task_ids",
 ]
 
 
-def robot_classes() -> dict[str, type[Task]]:
-    """Every registered robot that loads: name -> Task subclass, from all installed
-    distributions. A broken entry point warns and is left out, so that one bad plug-in
-    does not hide the others."""
-    found: dict[str, type[Task]] = {}
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
+def _dist_name(ep: EntryPoint) -> str:
+    from robots.checks import distribution_name
+
+    return distribution_name(ep)
+
+
+# Entry points already loaded and checked: (name, value, distribution) -> class or problems.
+_LOADED: dict[tuple[str, str, str], type[Task] | list[str]] = {}
+
+
+def _load_checked(ep: EntryPoint) -> type[Task] | list[str]:
+    from robots.checks import check_entry_point, entry_point_file
+
+    key = (ep.name, ep.value, _dist_name(ep))
+    if key not in _LOADED:
         try:
             cls = ep.load()
         except Exception as exc:
-            warnings.warn(f"robot {ep.name!r} ({ep.value}) cannot be loaded: {exc}", stacklevel=2)
-            continue
-        if not (isinstance(cls, type) and issubclass(cls, Task)):
-            warnings.warn(
-                f"entry point {ep.name!r} = {ep.value!r} is not a robots.Task", stacklevel=2
+            _LOADED[key] = [
+                f"robot {ep.name!r} ({entry_point_file(ep)}) cannot be loaded: "
+                f"{type(exc).__name__}: {exc}; fix that module, or the entry point "
+                f"{ep.name} = {ep.value!r} of {_dist_name(ep)}"
+            ]
+        else:
+            problems = check_entry_point(ep, cls)
+            _LOADED[key] = problems if problems else cls
+    return _LOADED[key]
+
+
+def robot_problems() -> dict[str, list[str]]:
+    """Registered robots that are left out, with why: name -> one message per problem.
+
+    Every message names the robot, the file to change and the fix (see
+    :mod:`robots.checks`). Two distributions registering one name is a clash: the robot of
+    this project (``rpcl-bench``) is kept, and a clash between two others keeps neither.
+    """
+    return _scan()[1]
+
+
+def _scan() -> tuple[dict[str, type[Task]], dict[str, list[str]]]:
+    by_name: dict[str, list[EntryPoint]] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        by_name.setdefault(ep.name, []).append(ep)
+    found: dict[str, type[Task]] = {}
+    problems: dict[str, list[str]] = {}
+    for name, eps in by_name.items():
+        if len(eps) > 1:
+            dists = [_dist_name(ep) for ep in eps]
+            own = [ep for ep in eps if _dist_name(ep) == OWN_DISTRIBUTION]
+            listed = " and ".join(f"{d!r} ({ep.value})" for d, ep in zip(dists, eps, strict=True))
+            keep = f"the robot of {OWN_DISTRIBUTION!r} is kept" if own else "neither is loaded"
+            problems.setdefault(name, []).append(
+                f"robot {name!r} is registered by both {listed}: {keep}; rename the entry point "
+                'of the newcomer in its pyproject.toml ([project.entry-points."rpcl.robots"])'
             )
-            continue
-        found[ep.name] = cls
-    return dict(sorted(found.items()))
+            if not own:
+                continue
+            eps = own[:1]
+        loaded = _load_checked(eps[0])
+        if isinstance(loaded, list):
+            problems.setdefault(name, []).extend(loaded)
+        else:
+            found[name] = loaded
+    return dict(sorted(found.items())), problems
+
+
+def robot_classes() -> dict[str, type[Task]]:
+    """Every registered robot that loads and passes the plug-in checks: name -> Task subclass,
+    from all installed distributions. A broken or clashing entry point warns (the message
+    names the robot, its file and the fix) and is left out, so that one bad plug-in does not
+    hide the others."""
+    found, problems = _scan()
+    for messages in problems.values():
+        for message in messages:
+            warnings.warn(message, stacklevel=2)
+    return found
 
 
 def split_task_id(task_id: str) -> tuple[str, str | None]:
-    """``"cartpole-continuous"`` -> ``("cartpole", "continuous")``; unknown names raise.
+    """``"cartpole-continuous"`` -> ``("cartpole", "continuous")``; unknown names raise, and a
+    robot the plug-in checks left out raises their messages.
 
     The termination-free suffix (``-absorbing``) is not part of the answer: see
     :func:`is_absorbing`.
     """
-    classes = robot_classes()
+    classes, problems = _scan()
+    for messages in problems.values():
+        for message in messages:
+            warnings.warn(message, stacklevel=2)
+    return _split(task_id, classes, problems)
+
+
+def _split(
+    task_id: str, classes: dict[str, type[Task]], problems: dict[str, list[str]]
+) -> tuple[str, str | None]:
     task_id = task_id.removesuffix(ABSORBING_SUFFIX)
     if task_id in classes:
         return task_id, None
     name, _, variant = task_id.rpartition("-")
     if name in classes and variant in classes[name].actions:
         return name, variant
-    raise RobotError(f"unknown robot {task_id!r}; registered tasks: {', '.join(task_ids())}")
+    for candidate in (task_id, name):
+        if candidate in problems and candidate not in classes:
+            raise RobotError("\n".join(problems[candidate]))
+    ids = _task_ids(classes)
+    raise RobotError(f"unknown robot {task_id!r}; registered tasks: {', '.join(ids)}")
 
 
 def is_absorbing(task_id: str) -> bool:
@@ -84,23 +170,61 @@ def is_absorbing(task_id: str) -> bool:
 
 def task_ids() -> list[str]:
     """All ``robot``, ``robot-variant`` (and ``...-absorbing``) names users can type."""
+    return _task_ids(robot_classes())
+
+
+def _task_ids(classes: dict[str, type[Task]]) -> list[str]:
     ids = []
-    for name, cls in robot_classes().items():
+    for name, cls in classes.items():
         variants = list(cls.actions)
         base = [name, *(f"{name}-{v}" for v in variants[1:])]
         ids.extend(base)
-        if cls.supports_absorbing:
+        if getattr(cls, "supports_absorbing", False):
             ids.extend(b + ABSORBING_SUFFIX for b in base)
     return ids
 
 
 def load_task(task_id: str, **kwargs) -> Task:
-    """Build the task named ``robot``, ``robot-variant`` or ``robot[-variant]-absorbing``."""
-    name, variant = split_task_id(task_id)
-    task = robot_classes()[name](variant, **kwargs)
+    """Build the task named ``robot``, ``robot-variant`` or ``robot[-variant]-absorbing`` and
+    check it against its model (observation size, its variant's ``step`` on valid actions;
+    :func:`robots.checks.check_task`). A robot the plug-in checks left out raises their
+    messages."""
+    from robots.checks import check_model_file, check_task, raise_problems
+
+    classes, problems = _scan()
+    name, variant = _split(task_id, classes, problems)
+    model_path = getattr(classes[name], "model_path", None)
+    if "model_path" not in kwargs and model_path is not None and not Path(model_path).is_file():
+        raise_problems(check_model_file(classes[name], None))
+    task = classes[name](variant, **kwargs)
+    raise_problems(check_task(task, batch_size=1, variants=(task.variant,)))
     if is_absorbing(task_id):
         try:
             task.make_absorbing()
         except RobotError as exc:
             raise RobotError(f"{task_id!r}: {exc}") from exc
     return task
+
+
+def check_robot(name: str) -> list[str]:
+    """Every plug-in check on robot ``name`` (``rpcl robots --check NAME``): the entry point,
+    clashes, the model file in the installed distribution, and every variant built and stepped
+    on a batch of two. Returns one message per problem (empty: the robot is fine)."""
+    from robots.checks import check_model_file, check_task
+
+    problems = list(robot_problems().get(name, []))
+    classes = robot_classes()
+    if name not in classes:
+        if not problems:
+            raise RobotError(f"unknown robot {name!r}; registered robots: {', '.join(classes)}")
+        return problems
+    cls = classes[name]
+    eps = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    problems.extend(check_model_file(cls, eps[0] if eps else None))
+    if problems:
+        return problems
+    try:
+        task = cls()
+    except Exception as exc:
+        return [f"robot {name!r}: cannot be built: {exc}"]
+    return check_task(task, batch_size=2, variants=tuple(cls.actions))

@@ -2,8 +2,9 @@
 
 ::
 
-    rpcl robots [--json [FILE]]
-    rpcl eval ROBOT --policy NAME|CHECKPOINT [--episodes N] [--json FILE] [--set key=value ...]
+    rpcl robots [--json [FILE]] [--check NAME]
+    rpcl eval ROBOT --policy NAME|CHECKPOINT [--episodes N] [--json FILE] [--video DIR]
+              [--set key=value ...]
     rpcl record ROBOT --demonstrator NAME --episodes N --out FILE [--seed S] [--set k=v ...]
     rpcl train ROBOT --demonstrator NAME [--method M] [--seed S] [--episodes E] [--out DIR]
                [--set key=value ...]
@@ -108,6 +109,7 @@ def _exit_code(value: Any) -> int:
 def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
     """One row per registered task (robot x action variant), and errors of broken robots."""
     from controllers import demonstrators_for
+    from robots.checks import check_task
 
     rows, errors = [], []
     for name, cls in robot_classes().items():
@@ -115,6 +117,10 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
         for variant, absorbing in ((v, a) for v in cls.actions for a in versions):
             try:
                 task = cls(variant)
+                problems = check_task(task, batch_size=1, variants=(variant,))
+                if problems:
+                    errors.extend(problems)
+                    continue
                 if absorbing:
                     task.make_absorbing()
                 row = task.describe()
@@ -145,6 +151,8 @@ def _format_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def cmd_robots(args: argparse.Namespace) -> int:
     """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
+    if args.check is not None:
+        return cmd_robots_check(args.check)
     rows, errors = robot_rows()
     if args.json is not None:
         text = json.dumps(rows, indent=1)
@@ -174,6 +182,23 @@ def cmd_robots(args: argparse.Namespace) -> int:
     return 2 if errors else 0
 
 
+def cmd_robots_check(name: str) -> int:
+    """``rpcl robots --check NAME``: every plug-in check on one robot; exit 2 on a problem."""
+    from robots import check_robot
+
+    problems = check_robot(name)
+    for problem in problems:
+        print(f"{PROG} robots --check: {problem}", file=sys.stderr)
+    if problems:
+        return 2
+    cls = robot_classes()[name]
+    print(
+        f"robot {name!r}: ok (entry point, attributes, model file, observation size, and "
+        f"{len(cls.actions)} action variant(s) stepped: {', '.join(cls.actions)})"
+    )
+    return 0
+
+
 def _short_list(names: Sequence[str], width: int = 40) -> str:
     text = ", ".join(names)
     if len(text) <= width:
@@ -188,9 +213,12 @@ def _write_text(path: Path, text: str) -> None:
 
 
 # -- policies -----------------------------------------------------------------------------
-def demonstrator_params(name: str, pairs: Sequence[str] | None) -> dict[str, Any]:
-    """``--set key=value`` strings as parameters of demonstrator ``name``, typed by its
-    constructor's annotations (:mod:`rpcl.schema`'s grammar); unknown keys raise."""
+def demonstrator_params(
+    name: str, pairs: Sequence[str] | None, task: Task | None = None
+) -> dict[str, Any]:
+    """``--set key=value`` strings as parameters of demonstrator ``name`` (for ``task``: the
+    class that drives it, a specialisation included), typed by its constructor's annotations
+    (:mod:`rpcl.schema`'s grammar); unknown keys raise."""
     if not pairs:
         return {}
     from controllers import demonstrator_classes
@@ -199,6 +227,8 @@ def demonstrator_params(name: str, pairs: Sequence[str] | None) -> dict[str, Any
     cls = demonstrator_classes().get(name)
     if cls is None:  # load_demonstrator names the known ones
         return {}
+    if task is not None:
+        cls = cls.for_task(task)  # a robot's specialisation takes its own parameters
     types = signature_types(cls.__init__, exclude=("task",))
     return parse_assignments(pairs, types, f"parameter of demonstrator {name!r}")
 
@@ -208,7 +238,7 @@ def load_named_demonstrator(name: str, task: Task, pairs: Sequence[str] | None) 
     parameters or values raise."""
     from controllers import load_demonstrator
 
-    return load_demonstrator(name, task, **demonstrator_params(name, pairs))
+    return load_demonstrator(name, task, **demonstrator_params(name, pairs, task))
 
 
 def resolve_policy(spec: str, task: Task, pairs: Sequence[str] | None) -> tuple[Any, str, dict]:
@@ -251,8 +281,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out = _check_output_file(args.json, "--json") if args.json else None
     n = args.episodes
     task.evaluation_states(n)  # validates n against the set's size before any work
+    renderer = _video_renderer(task, args.video) if args.video else None
     policy, name, used = resolve_policy(args.policy, task, args.set)
-    result = evaluate(task, policy, n, policy_name=name)
+    result = evaluate(task, policy, n, policy_name=name, record=renderer is not None)
     result.extra.update(
         {
             "policy_params": used,
@@ -278,7 +309,55 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if out is not None:
         result.write_json(out)
         print(f"wrote           {out}")
+    if renderer is not None:
+        paths = write_videos(renderer, result.trajectories or [], Path(args.video), name)
+        print(f"videos          {len(paths)} MP4 in {args.video} ({paths[0].name} ...)")
     return 0
+
+
+def _video_renderer(task: Task, directory: str) -> Any:
+    """Check ``--video DIR`` before any work: a writable directory and a GL backend."""
+    import tempfile
+
+    from rpcl.envs import StateRenderer
+
+    path = Path(directory)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".rpcl-video-check"):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or exc
+        raise ValueError(f"--video {directory}: cannot write there ({reason})") from None
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise CommandUnavailableError(
+            "--video needs imageio and imageio-ffmpeg (pip install imageio imageio-ffmpeg)"
+        ) from None
+    return StateRenderer(task)  # no GL backend, or no MJCF: RobotError, exit code 2
+
+
+def write_videos(renderer: Any, trajectories: Sequence[np.ndarray], directory: Path,
+                 policy: str) -> list[Path]:  # fmt: skip
+    """One MP4 per episode (``<task>-<policy>-<index>.mp4``), every control step a frame,
+    at the task's control rate."""
+    import imageio.v2 as imageio
+
+    task = renderer.task
+    fps = 1.0 / task.control_period
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(policy).name)
+    paths = []
+    for i, states in enumerate(trajectories):
+        path = directory / f"{task.task_id}-{safe}-{i:04d}.mp4"
+        with imageio.get_writer(
+            path, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
+        ) as writer:
+            for state in states:
+                writer.append_data(renderer.frame(state))
+        paths.append(path)
+    renderer.close()
+    return paths
 
 
 def _version() -> str | None:
@@ -357,6 +436,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="machine-readable listing: to FILE, or stdout without FILE",
     )
+    p.add_argument(
+        "--check",
+        metavar="NAME",
+        help="run every plug-in check on robot NAME (its entry point, MJCF and spec)",
+    )
     p.set_defaults(func=cmd_robots)
 
     p = sub.add_parser(
@@ -377,6 +461,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="the first N states of the fixed set (default: all 1000)",
     )
     p.add_argument("--json", metavar="FILE", help="write the result record to FILE")
+    p.add_argument(
+        "--video",
+        metavar="DIR",
+        help="write one MP4 per episode into DIR (MuJoCo robots; headless through EGL)",
+    )
     _add_set(p, "demonstrator parameter")
     p.set_defaults(func=cmd_eval)
 

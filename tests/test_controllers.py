@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from controllers import Demonstrator, demonstrator_classes, demonstrators_for, load_demonstrator
-from controllers.lqr import CartPoleLQR, PaperCartPoleLQR, linearize_upright
+from controllers.lqr import LQR, PaperCartPoleLQR, linearize_upright
 from robots import RobotError, load_task
 from rpcl.evaluation import rollout
 
@@ -51,19 +51,19 @@ def test_linearisation_matches_finite_differences_of_aba(cartpole):
 
 @pytest.mark.parametrize("variant", ["discrete", "continuous"])
 def test_lqr_closed_loop_is_stable(variant):
-    lqr = CartPoleLQR(load_task("cartpole" if variant == "discrete" else "cartpole-continuous"))
+    lqr = LQR(load_task("cartpole" if variant == "discrete" else "cartpole-continuous"))
     eig = np.linalg.eigvals(lqr.Ad - lqr.Bd @ lqr.K)
     assert np.all(np.abs(eig) < 1.0), eig
     assert np.max(np.abs(np.linalg.eigvals(lqr.Ad))) > 1.0  # the open loop is unstable
 
 
 def test_lqr_weights_follow_brysons_rule(cartpole):
-    lqr = CartPoleLQR(cartpole)
+    lqr = LQR(cartpole)
     q = lqr.params()["Q"]
     assert q == pytest.approx([1 / 2.4**2, 1 / np.deg2rad(12) ** 2, 1.0, 1.0])
     assert lqr.params()["R"] == 1.0
     with pytest.raises(RobotError, match="Q weights"):
-        CartPoleLQR(cartpole, q_weights=(1.0, 1.0))
+        LQR(cartpole, q_weights=(1.0, 1.0))
 
 
 def small_angle_states(n: int = 9) -> np.ndarray:
@@ -74,7 +74,7 @@ def small_angle_states(n: int = 9) -> np.ndarray:
 @pytest.mark.parametrize("task_fixture", ["cartpole", "cartpole_continuous"])
 def test_lqr_keeps_the_mujoco_cartpole_upright(request, task_fixture):
     task = request.getfixturevalue(task_fixture)
-    res = rollout(task, CartPoleLQR(task), small_angle_states(), record=True)
+    res = rollout(task, LQR(task), small_angle_states(), record=True)
     assert res.lengths.tolist() == [1000] * 9 and not res.failed.any()
     final = res.final_states
     assert np.all(np.abs(final[:, 1]) < 0.02)  # the pole is up at the end
@@ -100,9 +100,11 @@ def test_paper_gain_refuses_the_continuous_variant(cartpole_continuous):
         load_demonstrator("lqr-paper", cartpole_continuous)
 
 
-def test_demonstrator_refuses_another_robot(mountaincar):
+def test_demonstrator_refuses_another_robot(mountaincar, cartpole):
+    with pytest.raises(RobotError, match="not a MuJoCo robot"):
+        LQR(mountaincar)
     with pytest.raises(RobotError, match="drives"):
-        CartPoleLQR(mountaincar)
+        load_demonstrator("energy", cartpole)
 
 
 # -- energy pumping -----------------------------------------------------------------------

@@ -115,7 +115,7 @@ def test_mpc_respects_thrust_bounds_and_falls_back_safely(thrust_task: Crazyflie
 
     assert np.array_equal(mpc.act(thrust_task.observe(states), states), action)
     assert mpc.solves == 2  # an unchanged state (an ended episode) costs no solve
-    mpc._qp = broken
+    mpc.qp._solver = broken
     states[:, 2] += 1e-3
     fallback = mpc.act(thrust_task.observe(states), states)  # previous plan, shifted
     assert mpc.failures == 2 and np.all(np.isfinite(fallback))

@@ -41,7 +41,7 @@ def test_rpcl_robots_table(run_cli):
     assert "rpcl/MountainCar-v0" in rows["mountaincar"] and "Discrete(3)" in rows["mountaincar"]
     # Demonstrators per variant: the paper's gain drives the discrete cart-pole only.
     assert rows["cartpole"].rstrip().endswith("lqr, lqr-paper")
-    assert rows["cartpole-continuous"].rstrip().endswith("lqr")
+    assert rows["cartpole-continuous"].rstrip().endswith("lqr, mpc")  # the generic ones
     assert rows["mountaincar"].rstrip().endswith("energy")
 
 
@@ -55,7 +55,7 @@ def test_rpcl_robots_json(run_cli, tmp_path):
     assert cp["control_period_s"] == pytest.approx(0.02)
     assert cp["time_limit"] == 1000
     assert cp["demonstrators"] == ["lqr", "lqr-paper"]
-    assert rows["cartpole-continuous"]["demonstrators"] == ["lqr"]
+    assert rows["cartpole-continuous"]["demonstrators"] == ["lqr", "mpc"]
     assert rows["mountaincar-continuous"]["action"] == "Box(1,)"
     assert rows["mountaincar"]["higher_is_better"] is False
     path = tmp_path / "robots.json"
