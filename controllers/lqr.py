@@ -11,7 +11,6 @@ leaves headroom. :func:`linearize_upright` is the cart-pole's linearisation abou
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import control
@@ -66,8 +65,8 @@ class LQR(Demonstrator):
     def __init__(
         self,
         task: Task,
-        q_weights: Sequence[float] | None = None,
-        r: float | Sequence[float] | None = None,
+        q_weights: tuple[float, ...] | None = None,
+        r: float | tuple[float, ...] | None = None,
     ) -> None:
         super().__init__(task)
         self.linear = lin = linearize(task)

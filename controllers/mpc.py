@@ -21,7 +21,6 @@ which solves the same :class:`CondensedQP` on its free-flyer error model along a
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -196,8 +195,8 @@ class MPC(Demonstrator):
         task: Task,
         horizon: int = 20,
         solver: str = "daqp",
-        q_weights: Sequence[float] | None = None,
-        r: float | Sequence[float] | None = None,
+        q_weights: tuple[float, ...] | None = None,
+        r: float | tuple[float, ...] | None = None,
     ) -> None:
         super().__init__(task)
         if task.action_spec.discrete:
