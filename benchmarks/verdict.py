@@ -113,8 +113,10 @@ def verdict_rows(res: Results) -> tuple[list[str], list[list[str]]]:
                 f"[{100 * lo:.0f}, {100 * hi:.0f}] vs {info.demonstrator}"
             )
         best, best_mean = None, None
-        for control in CONTROLS:
-            c = res.groups.get((robot, control, DEFAULT_VARIANT))
+        for control in CONTROLS:  # run with RPCL's own φ design where the suite has it
+            c = res.groups.get((robot, control, g.variant)) or res.groups.get(
+                (robot, control, DEFAULT_VARIANT)
+            )
             pair = _common(g, c) if c is not None else None
             if pair is None:
                 continue
