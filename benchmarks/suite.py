@@ -349,8 +349,32 @@ class _Reader:
                 )
         return {k: self.get(table, k, types[k], f"{where}.") for k in table}
 
+    def surface(self, table: Any, where: str) -> dict[str, Any]:
+        """A reward-surface spec: two observation names and their ranges (and ``fixed``
+        values of the other features); the names are resolved by :func:`resolve_names`."""
+        table = self.table(table, where)
+        if not table:
+            return {}
+        self.keys(table, _SURFACE_KEYS, f"{where}.")
+        for key in ("x", "y", "x_range", "y_range"):
+            if key not in table:
+                raise self.fail(
+                    f"{where}.{key}", _MISSING, "a surface needs x, y, x_range, y_range"
+                )
+        out = {k: self.get(table, k, str, f"{where}.") for k in ("x", "y")}
+        for key in ("x_range", "y_range"):
+            out[key] = list(self.get(table, key, tuple[float, float], f"{where}.", check=_range))
+        if "fixed" in table:
+            out["fixed"] = self.get(table, "fixed", dict[str, float], f"{where}.")
+        return out
+
 
 _MISSING = object()
+_SURFACE_KEYS = ("x", "y", "x_range", "y_range", "fixed")
+
+
+def _range(r: tuple[float, float]) -> str | None:
+    return None if r[0] < r[1] else "a range [low, high] needs low < high"
 
 
 def _show(value: Any) -> str:
@@ -485,7 +509,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
                 overrides=r.overrides(t.get("overrides", {}), f"{where}overrides"),
                 methods=r.get(t, "methods", tuple[str, ...], where),
                 eval_states=r.get(t, "eval_states", int, where, check=_eval_size),
-                surface=r.table(t.get("surface", {}), f"{where}surface"),
+                surface=r.surface(t.get("surface", {}), f"{where}surface"),
                 episode_s=r.get(t, "episode_s", float, where, check=_positive),
             )
         )
@@ -707,6 +731,14 @@ def resolve_names(suite: Suite) -> dict[str, Any]:
                 raise SuiteError(
                     f"{src}: {where} ({entry.task}): demonstrator {json.dumps(demo)} does not "
                     f"drive this task; it is driven by: {', '.join(drivable) or 'none'}"
+                )
+        names = task.observation_names
+        for key in ("x", "y", *(entry.surface.get("fixed") or {})):
+            name = entry.surface.get(key, key)  # x / y name a feature; fixed's keys are one
+            if entry.surface and name not in names:
+                raise SuiteError(
+                    f"{src}: {where} ({entry.task}): surface: {json.dumps(name)} is not an "
+                    f"observation of {entry.task}; its observations: {', '.join(names)}"
                 )
         for m in entry.methods or ():
             if m not in known_methods:

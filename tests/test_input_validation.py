@@ -63,6 +63,14 @@ def _tree(path: Path) -> dict[str, bytes] | None:
         (("[[group]]", "[[group]]\nbogus = 1"), "[[group]] #1: bogus = 1: unknown key"),
         (('task = "cartpole"', "task = 3"), "[[robot]] #1: task = 3: expected a string"),
         (("seeds = [0]", "seeds = [0]\nextra = 1"), "extra = 1: unknown top-level key"),
+        (
+            (
+                "episodes = 3",
+                'surface = { x = "x", y = "theta", x_range = [1, -1], y_range = [0, 1] }',
+            ),
+            "surface.x_range = [1, -1]: a range [low, high] needs low < high",
+        ),
+        (("episodes = 3", 'surface = { x = "x" }'), "surface.y = (missing): a surface needs"),
     ],
 )
 def test_a_bad_value_is_reported_with_file_key_value_and_why(edit, message):
@@ -83,6 +91,13 @@ def test_a_bad_value_is_reported_with_file_key_value_and_why(edit, message):
         (('demonstrator = "lqr"', 'demonstrator = "energy"'), '"energy" does not drive this'),
         (("[[group]]", '[[group]]\nrobots = ["walker"]'), 'robot "walker" has no [[robot]] block'),
         (('demonstrator = "lqr"', ""), "learns from demonstrations; name one of lqr"),
+        (
+            (
+                "episodes = 3",
+                'surface = { x = "x", y = "phi", x_range = [-1, 1], y_range = [0, 1] }',
+            ),
+            'surface: "phi" is not an observation of cartpole; its observations: x, ',
+        ),
         (
             (
                 'methods = ["rpcl"]\n[[robot]]\ntask = "cartpole"\ndemonstrator = "lqr"',
