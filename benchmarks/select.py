@@ -36,7 +36,7 @@ SUCCESS_RATE = 0.9
 def validation_rows(out: str | Path, method: str = "rpcl") -> list[dict[str, Any]]:
     """One row per stored (task, variant, seed) cell of ``method``: its validation result
     and reward diagnostics (failed cells too)."""
-    store = ResultStore(Path(out))
+    store = ResultStore(Path(out), readonly=True)  # reading a store never changes it
     try:
         records = [*store.latest(status="done").values(), *store.latest(status="failed").values()]
     finally:
@@ -160,7 +160,13 @@ def main(argv: list[str] | None = None) -> int:
     if not (Path(args.out) / "results.sqlite").exists():
         print(f"python -m benchmarks.select: no results store in {args.out}", file=sys.stderr)
         return 2
-    rows = validation_rows(args.out, args.method)
+    from robots import RobotError
+
+    try:
+        rows = validation_rows(args.out, args.method)
+    except RobotError as exc:  # a damaged or foreign store: one line, exit 2
+        print(f"python -m benchmarks.select: error: {exc}", file=sys.stderr)
+        return 2
     if not rows:
         print(f"python -m benchmarks.select: no {args.method} cells in {args.out}", file=sys.stderr)
         return 2

@@ -105,10 +105,16 @@ def test_a_bad_store_is_refused_by_every_command_and_never_changed(tmp_path, run
         assert rc == 2, (argv, stdout, err)
         assert message in err and str(store) in err and "mv " in err, err
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-    capsys.readouterr()
-    assert report_main([str(out), "--no-figures"]) == 2
-    err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1
+    from benchmarks.select import main as select_main
+
+    for reader in (
+        lambda: report_main([str(out), "--no-figures"]),
+        lambda: select_main([str(out)]),
+    ):
+        capsys.readouterr()
+        assert reader() == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1
     assert _snapshot(out) == before  # nothing overwritten, nothing added
 
 
@@ -124,6 +130,9 @@ def test_read_only_commands_never_change_the_store(tmp_path, run_cli):
     assert rc == 0, stdout + err
     assert _snapshot(out) == store_before  # not a byte, not a file more
     assert report_main([str(out), "--no-figures"]) == 0
+    from benchmarks.select import validation_rows
+
+    validation_rows(out)
     after = _snapshot(out)
     assert after[STORE_NAME] == store_before[STORE_NAME]
     assert not any(name.startswith(STORE_NAME + "-") for name in after)  # no -wal / -shm
