@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import pickle
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -243,7 +244,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"{unreadable}: not a zip archive")
     try:
         raw = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle_errors() as exc:
+    except pickle.UnpicklingError as exc:  # weights_only refused a global, or a bad pickle
         if "GLOBAL" not in str(exc):
             raise CheckpointError(f"{unreadable}: {_first_sentence(exc)}") from None
         reason = _first_line(exc)
@@ -278,22 +279,14 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             raise CheckpointError(
                 f"{path}: learner.{key} must be a {kind.__name__}, found {_kind(learner.get(key))}"
             )
-    for key in ("meta",):
-        if key in raw and (p := _json_problem(raw[key], key)) is not None:
-            raise CheckpointError(f"{path}: {p}")
+    if "meta" in raw and (p := _json_problem(raw["meta"], "meta")) is not None:
+        raise CheckpointError(f"{path}: {p}")
     if (p := _json_problem(learner["config"], "learner.config")) is not None:
         raise CheckpointError(f"{path}: {p}")
     try:
         return from_plain(raw)
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from None
-
-
-def pickle_errors() -> tuple[type[BaseException], ...]:
-    """The exceptions of ``torch.load(weights_only=True)`` refusing a non-plain object."""
-    import pickle
-
-    return (pickle.UnpicklingError,)
 
 
 def _first_line(exc: BaseException) -> str:

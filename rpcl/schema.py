@@ -114,9 +114,13 @@ def check_value(value: Any, annotation: Any) -> Any:
         if isinstance(value, int | float | np.integer | np.floating) and not isinstance(
             value, bool | np.bool_
         ):
-            if not math.isfinite(float(value)):
-                raise SchemaError(f"expected {want}, not {value!r}")
-            return float(value)
+            try:
+                number = float(value)
+            except OverflowError:  # an integer beyond any float
+                number = math.inf
+            if not math.isfinite(number):
+                raise SchemaError(f"expected {want}, not {_short(repr(value))}")
+            return number
         raise SchemaError(f"expected {want}")
     if annotation is str:
         if isinstance(value, str):
@@ -202,7 +206,7 @@ def parse_text(text: str, annotation: Any) -> Any:
         return None
     try:
         value = json.loads(raw)
-    except (json.JSONDecodeError, RecursionError):
+    except (ValueError, RecursionError):  # not JSON (or a number of over 4300 digits)
         value = _bare(raw, kinds)
     else:
         if str in kinds and not isinstance(value, str):
@@ -227,7 +231,7 @@ def _bare(raw: str, kinds: set[Any]) -> Any:
     if (tuple in kinds or list in kinds) and "," in raw and not raw.startswith("["):
         try:
             return json.loads(f"[{raw}]")
-        except json.JSONDecodeError:
+        except (ValueError, RecursionError):
             pass
     return raw
 
@@ -263,7 +267,7 @@ def check_values(
         try:
             out[key] = check_value(value, types_[key])
         except SchemaError as exc:
-            raise SchemaError(f"{what} {key}={value!r}: {exc}") from None
+            raise SchemaError(f"{what} {key}={_short(repr(value))}: {exc}") from None
     return out
 
 
@@ -305,11 +309,16 @@ def parse_assignments(
             raise SchemaError(f"{flag} expects key=value, got {pair!r}")
         if key not in types_:
             known = ", ".join(sorted(types_)) or "none"
-            raise SchemaError(f"{flag} {key}: unknown {what}; known: {known}")
+            raise SchemaError(f"{flag} {_short(key)}: unknown {what}; known: {known}")
         if key in out:
             raise SchemaError(f"{flag} {key} is given twice")
         try:
             out[key] = parse_text(raw, types_[key])
         except SchemaError as exc:
-            raise SchemaError(f"{flag} {key}={raw.strip()}: {exc}") from None
+            raise SchemaError(f"{flag} {key}={_short(raw.strip())}: {exc}") from None
     return out
+
+
+def _short(text: str, width: int = 60) -> str:
+    """``text`` cut to ``width`` characters for a one-line message."""
+    return text if len(text) <= width else text[: width - 3] + "..."

@@ -168,12 +168,16 @@ def test_set_grammar_one_form_for_all():
         ("policy_hidden=[32.5]", "expected a list of integers"),
         ("nosuch=1", "--set nosuch: unknown hyper-parameter; known: "),
         ("rho", "expects key=value"),
+        ("rho=1" + "0" * 400, "expected a finite number"),
+        ("episodes=" + "9" * 5000, "expected an integer"),
+        ("policy_hidden=" + "[" * 5000, "expected a list of integers"),
     ],
 )
 def test_set_refuses_with_key_value_and_why(item, message):
     with pytest.raises(ConfigError) as err:
         parse_overrides([item])
-    assert message in str(err.value)
+    text = str(err.value)
+    assert message in text and "\n" not in text and "9" * 100 not in text  # values cut short
 
 
 def test_set_ranges_are_validate_s(run_cli, tmp_path):
