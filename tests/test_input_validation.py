@@ -344,3 +344,44 @@ def test_a_demonstrator_name_is_resolved_even_where_unused(run_cli, tmp_path):
     rc, _, err = run_cli("train", "cartpole", "--method", "ac-env", "--demonstrator", "energy",
                          "--out", out)  # fmt: skip
     assert rc == 2 and "unknown demonstrator 'energy'" in err and not out.exists()
+
+
+_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=4),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=3), inner,
+                                                                  max_size=2),
+    max_leaves=8,
+)  # fmt: skip
+_TYPES = [int, float, bool, str, tuple[int, ...], tuple[float, float], list[str],
+          dict[str, float], float | None, tuple[float, ...] | None]  # fmt: skip
+
+
+@_FUZZ
+@given(_VALUES, st.sampled_from(_TYPES))
+def test_fuzz_check_value(value, annotation):
+    from rpcl.schema import check_value
+
+    try:
+        check_value(value, annotation)
+    except SchemaError:
+        pass
+
+
+@_FUZZ
+@given(
+    st.sampled_from(["rpcl", "bc", "gail", "max-margin", "maxent"]),
+    st.lists(st.tuples(st.sampled_from(["bins", "disc_hidden", "bc_lr", "demo_episodes",
+                                        "maxent_policy", "rho", "nope"]),
+                       st.text(max_size=10)), max_size=3),
+)  # fmt: skip
+def test_fuzz_method_settings(method, items):
+    from robots import load_task
+    from rpcl.baselines import baseline_config
+    from rpcl.baselines import parse_overrides as method_overrides
+
+    try:
+        values = method_overrides(method, [f"{k}={v}" for k, v in items])
+        if method != "rpcl":
+            baseline_config(load_task("cartpole"), method, values)
+    except RobotError:
+        pass
