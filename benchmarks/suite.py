@@ -259,7 +259,8 @@ def resolve_preset(preset: str | Path) -> Path:
     path = Path(preset)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
-            raise SuiteError(f"suite file {path} does not exist")
+            what = "is not a file" if path.exists() else "does not exist"
+            raise SuiteError(f"suite file {path} {what}")
         return path
     candidate = PRESET_DIR / f"{preset}.toml"
     if not candidate.is_file():
@@ -272,7 +273,10 @@ def resolve_preset(preset: str | Path) -> Path:
 def load_suite(preset: str | Path) -> Suite:
     """Read a suite from a preset name or a TOML path."""
     path = resolve_preset(preset)
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SuiteError(f"{path}: cannot read the suite file ({exc})") from None
     return parse_suite(text, source=str(path))
 
 

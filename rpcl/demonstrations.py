@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import platform
+import zipfile
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
@@ -285,12 +286,21 @@ class DemonstrationSet:
         path = Path(path)
         if not path.is_file():
             raise DemonstrationError(f"demonstration file not found: {path}")
+        if not zipfile.is_zipfile(path):  # savez writes a zip archive; never a pickle
+            raise DemonstrationError(
+                f"{path} is not a demonstration file: not an .npz archive (truncated, or "
+                "another kind of file)"
+            )
         try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        except Exception as exc:  # not a zip, truncated, a pickle, a plain .npy
-            text = " ".join(str(exc).split())[:200] or type(exc).__name__
-            raise DemonstrationError(f"{path} is not a demonstration file: {text}") from None
+        except Exception as exc:  # a damaged member, an object (pickled) array
+            text = " ".join(str(exc).split())
+            if "allow_pickle" in text:
+                text = "it holds pickled objects, which are never loaded"
+            raise DemonstrationError(
+                f"{path} is not a demonstration file: {text[:200] or type(exc).__name__}"
+            ) from None
         try:
             return cls._from_arrays(data, path)
         except DemonstrationError:

@@ -210,3 +210,16 @@ def test_fuzz_damaged_demonstration_bytes(tmp_path, demo_file, cut, flips):
         load_demonstrations(path)
     except RobotError:
         pass
+
+
+def test_a_pickle_in_a_demonstration_file_is_never_loaded(tmp_path, demo_file):
+    data = _arrays(demo_file)
+    data["states"] = np.array([object()], dtype=object)
+    path = tmp_path / "obj.npz"
+    with open(path, "wb") as f:
+        np.savez(f, **data)
+    with pytest.raises(DemonstrationError, match="holds pickled objects, which are never loaded"):
+        load_demonstrations(path)
+    path.write_bytes(b"\x80\x04junk")
+    with pytest.raises(DemonstrationError, match=r"not an \.npz archive"):
+        load_demonstrations(path)

@@ -385,3 +385,14 @@ def test_fuzz_method_settings(method, items):
             baseline_config(load_task("cartpole"), method, values)
     except RobotError:
         pass
+
+
+def test_unreadable_suite_files(tmp_path, run_cli):
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\xcf\xff\x00garbage")
+    folder = tmp_path / "d.toml"
+    folder.mkdir()
+    for path, message in ((binary, "cannot read the suite file"), (folder, "is not a file")):
+        rc, _, err = run_cli("bench", "--preset", path, "--out", tmp_path / "out")
+        assert rc == 2 and message in err and str(path) in err
+    assert not (tmp_path / "out").exists()
