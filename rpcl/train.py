@@ -378,9 +378,14 @@ def cli_train(args: Any) -> int:
         overrides=overrides,
         out=out,
     )
+    # E counts BC's epochs and MaxEnt's iterations: say which (their env episodes are 0)
+    steps = next(
+        (f"{summary[k]} {k}" for k in ("epochs", "iterations") if k in summary),
+        f"{summary['episodes']} episodes",
+    )
     print(
         f"trained {summary['robot']} with {summary['method']} (seed {summary['seed']}): "
-        f"{summary['episodes']} episodes, {summary['env_steps']} env steps, "
+        f"{steps}, {summary['env_steps']} env steps, "
         f"{summary['demonstrations']} demonstrations, {summary['wall_time_s']} s"
     )
     print(f"checkpoint: {Path(out) / CHECKPOINT_NAME}")
