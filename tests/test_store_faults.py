@@ -236,3 +236,18 @@ def test_fuzz_damaged_store_bytes(tmp_path, good_store, cut, flips):
     except StoreError:
         pass
     assert path.read_bytes() == bytes(data)  # a reader never changes it
+
+
+def test_a_reader_sees_the_results_of_a_bench_still_running(tmp_path):
+    out = tmp_path / "results"
+    writer = ResultStore(out)  # as a running rpcl bench holds it: the write-ahead log open
+    try:
+        writer.set_meta("notes", ["first"])
+        assert (out / (STORE_NAME + "-wal")).exists()
+        with ResultStore(out, readonly=True) as reader:
+            assert reader.get_meta("notes") == ["first"]
+        writer.set_meta("notes", ["second"])  # the reader never held it up
+    finally:
+        writer.close()
+    with ResultStore(out, readonly=True) as reader:
+        assert reader.get_meta("notes") == ["second"]
