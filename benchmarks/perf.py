@@ -244,7 +244,9 @@ def _profile_groups(stats: pstats.Stats) -> dict[str, Any]:
             learning += ct
         elif filename.endswith("rpcl/learner.py") and name == "_phi_step":
             learning += ct
-        elif filename.startswith(str(ROOT / "robots")) and name in ("step", "observe"):
+        elif filename.startswith(str(ROOT / "robots")) and name in (
+            "step", "observe", "step_one", "observe_one"
+        ):  # fmt: skip
             env += ct
         elif filename.endswith("robots/mujoco_task.py") and name in ("get_state", "set_state"):
             env += ct
@@ -496,6 +498,7 @@ def mountaincar_eval_figures(states: int = 1000, gym_states: int = 100) -> dict[
             "control_steps": steps,
             "mean_length": steps / states,
             "wall_time_s": clock["wall_s"],
+            "cpu_time_s": clock["cpu_s"],
             "cpu_share": clock["cpu_share"],
             "gym_states": gym_states,
             "gym_wall_time_s": gym_clock["wall_s"],
@@ -519,7 +522,8 @@ def throughput_figures(
     paper's budgets (:data:`PAPER_RUNS`). A run at the paper's ``E`` and ``K`` is the
     budget's time; any other run gives the throughput only.
     """
-    runs = runs or {r: (d, e, o) for r, (d, e, o, _) in PAPER_RUNS.items()}
+    if runs is None:
+        runs = {r: (d, e, o) for r, (d, e, o, _) in PAPER_RUNS.items()}
     registered = _registered()
     out: dict[str, Any] = {"runs": {}, "skipped": []}
     for robot, (demonstrator, episodes, overrides) in runs.items():
@@ -1029,14 +1033,15 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
                     " (quick mode); the full perf preset runs the paper's budget",
                 ))  # fmt: skip
     for task_id, m in (tp.get("mountaincar_eval") or {}).items():
+        cpu = m["cpu_time_s"]
         rows.append(_row(
-            f"eval {task_id}: {m['states']} states, untrained RPCL net (wall)",
-            m["wall_time_s"], "s",
-            f"gymnasium envs {m['gym_wall_for_states_s']:.1f} s (from {m['gym_states']} states)",
-            m["wall_time_s"] / max(m["gym_wall_for_states_s"], 1e-9),
-            f"≤ {MOUNTAINCAR_EVAL_TARGET_S} s", m["wall_time_s"] <= MOUNTAINCAR_EVAL_TARGET_S,
-            f"{m['control_steps']:,} control steps (mean {m['mean_length']:.0f}); "
-            f"{m['speedup_vs_gym']:.0f}x gymnasium; cpu share {m['cpu_share']:.2f}",
+            f"eval {task_id}: {m['states']} states, untrained RPCL net (CPU time)", cpu, "s",
+            f"gymnasium envs {m['gym_wall_for_states_s']:.1f} s wall (from {m['gym_states']} "
+            "states)", m["wall_time_s"] / max(m["gym_wall_for_states_s"], 1e-9),
+            f"≤ {MOUNTAINCAR_EVAL_TARGET_S} s", cpu <= MOUNTAINCAR_EVAL_TARGET_S,
+            f"CPU time: the dedicated-core estimate; wall {m['wall_time_s']:.2f} s at cpu share "
+            f"{m['cpu_share']:.2f}; {m['control_steps']:,} control steps (mean "
+            f"{m['mean_length']:.0f}); {m['speedup_vs_gym']:.0f}x gymnasium (wall)",
         ))  # fmt: skip
     for note in tp.get("skipped") or []:
         rows.append(_row("throughput", None, "", "—", None, "—", None, note))
