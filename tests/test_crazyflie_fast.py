@@ -122,3 +122,24 @@ def test_compiled_one_copy_step_results_equal_the_numpy_loop(monkeypatch):
     for slow, fast in zip(results[False], results[True], strict=True):
         for field in ("reward", "score", "failed", "reached"):
             assert np.array_equal(getattr(slow, field), getattr(fast, field)), field
+
+
+def test_contact_height_bounds_every_floor_contact():
+    """Above ``contact_height`` no attitude lets a geom touch the floor (so the kernel may
+    skip the contact check there); standing on the floor is below it."""
+    import mujoco
+
+    task = load_task("crazyflie")
+    h = task.contact_height
+    model = task.model
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        q = rng.normal(size=4)
+        data.qpos[:] = [0.0, 0.0, h, *(q / np.linalg.norm(q))]
+        mujoco.mj_forward(model, data)
+        assert data.ncon == 0
+    standing = task.sample_initial_states(task.training_rng(0), 1)[0]  # feet on the floor
+    data.qpos[:] = standing[:7] - [0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0]  # pressed 1 mm in
+    mujoco.mj_forward(model, data)
+    assert data.ncon > 0 and standing[2] < h

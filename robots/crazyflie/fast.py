@@ -113,7 +113,12 @@ def contact_height(model: mujoco.MjModel, body: int, floor: int) -> float:
     Every point of geom ``g`` lies within ``|geom_pos_g| + geom_rbound_g`` of the body
     origin, whatever the attitude; MuJoCo reports a contact when two geoms come closer than
     their margin. Above the returned height (plus a millimetre of slack) no contact exists.
+    A floor that is not a horizontal plane gives ``inf``: every airborne substep is then
+    checked in Python (correct, only slower).
     """
+    level = np.allclose(model.geom_quat[floor], [1.0, 0.0, 0.0, 0.0])
+    if model.geom_type[floor] != mujoco.mjtGeom.mjGEOM_PLANE or not level:
+        return float("inf")
     geoms = np.flatnonzero(model.geom_bodyid == body)
     reach = np.linalg.norm(model.geom_pos[geoms], axis=1) + model.geom_rbound[geoms]
     margin = model.geom_margin[geoms].max() + model.geom_margin[floor]
