@@ -115,9 +115,9 @@ class RPCLConfig:
     # 24-27): "batched" steps them together (one K-copy simulator, one demonstrator batch),
     # then takes the K φ steps in order; "sequential" runs each roll-out and demonstration
     # just before its φ step, as the pseudocode is written. Both take the same inventory
-    # samples and s0 draws; a sampled θ⁺ roll-out draws other (equally distributed) action
-    # noise in a batch, and a batch of MuJoCo copies with contacts agrees with one copy to
-    # rounding. With K = 1 both are the same code.
+    # samples and s0 draws; a sampled θ⁺ roll-out (and a noisy demonstrator, demo_epsilon
+    # > 0) draws other, equally distributed noise in a batch, and a batch of MuJoCo copies
+    # with contacts agrees with one copy to rounding. With K = 1 both are the same code.
     reward_rollouts: str = "batched"
 
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
