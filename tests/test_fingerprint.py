@@ -22,6 +22,8 @@ test short; the code paths are those of full-length training.
 from __future__ import annotations
 
 import hashlib
+import platform
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -69,6 +71,28 @@ def fingerprint(task_id: str, demonstrator: str, episodes: int, limit: int, over
     return h.hexdigest()[:16]
 
 
+def cpu_kind() -> str:
+    """The CPU as NumPy and OpenBLAS see it: model name and the vector extensions that pick
+    their kernels. The policy's forward pass is a matmul whose order of additions is the
+    BLAS kernel's, so the hashes below hold on this kind of CPU only."""
+    model, flags = "unknown", set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and model == "unknown":
+                model = value.strip()
+            elif key.strip() == "flags" and not flags:
+                flags = set(value.split())
+    except OSError:
+        return platform.processor() or "unknown"
+    vector = sorted(flags & {"avx", "avx2", "fma", "avx512f", "avx512bw", "avx512dq", "avx512vl"})
+    return f"{model} [{' '.join(vector)}]"
+
+
+# Where the hashes were recorded; on another kind of CPU the test is skipped, not failed:
+# re-record there (python tests/test_fingerprint.py) on unchanged code, then compare.
+RECORDED_ON = "Intel(R) Xeon(R) Processor [avx avx2 avx512bw avx512dq avx512f avx512vl fma]"
+
 EXPECTED: dict[str, str] = {
     "cartpole": "c647eae26d10cd50",
     "cartpole-continuous": "92b13b6085a5785b",
@@ -80,6 +104,9 @@ EXPECTED: dict[str, str] = {
 }
 
 
+@pytest.mark.skipif(
+    cpu_kind() != RECORDED_ON, reason=f"fingerprints recorded on {RECORDED_ON}, not {cpu_kind()}"
+)
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_training_fingerprint(case: str) -> None:
     assert fingerprint(*CASES[case]) == EXPECTED[case]
