@@ -96,7 +96,14 @@ class RPCLConfig:
     # log-std outputs; None: the network's own initialisation, ≈ 0, i.e. std ≈ 1). White
     # noise of std 1 reaches MountainCarContinuous' goal from 0.5 % of its start states
     # within 1000 steps, std 3 (≈ bang-bang after clipping) from 10 %: with the −0.1 a²
-    # action cost the policy's spread collapses before the goal is ever seen.
+    # action cost the policy's spread collapses before the goal is ever seen. Measured
+    # (AC with the env reward, seed 0, E = 1000, greedy policy on 200 validation states):
+    # defaults 0 % success (16 goal episodes in training, none after episode 85);
+    # init_log_std=1 advantage_norm=false policy_lr=0.001: 47 % success, 647 steps (the
+    # sampling policy reached the goal in 375 of its first 881 episodes). Per-trajectory
+    # advantage normalisation gives a goal-less episode as large an update as a goal one,
+    # and Adam at ε₂ = 0.01 forgets the few goal episodes; which of the three matters most
+    # is not isolated yet.
     init_log_std: float | None = None
     policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
     # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
