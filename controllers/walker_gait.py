@@ -357,6 +357,15 @@ class Simbicon:
         ff = kin["ff"].copy()
         ff[rows, st_j[:, 2]] = 0.0
         tau += ff
+        # The desired accelerations, for controllers that track them otherwise
+        # (controllers.walker_wbc): torso pitch, swing (thigh in the world frame, knee,
+        # ankle), stance (knee, ankle), and which leg stands.
+        self.last_targets = {
+            "torso": acc_torso,
+            "swing": acc_swing,
+            "stance_acc": acc_stance,
+            "stance": self.stance.copy(),
+        }
         return np.clip(tau[:, 3:] / self.gear, self.ctrl_low, self.ctrl_high)
 
 
