@@ -551,26 +551,33 @@ def read_curve_pairs(path: Path, column: str) -> np.ndarray:
 
 
 def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
-    """The drone's landings and learned reward planes (Figs. 5, 4) and a walker filmstrip
-    (Fig. 6), from the suite's first RPCL run on each robot, on its evaluation states."""
-    from benchmarks.robot_figures import make_robot_figures
+    """The drone's landings and learned reward planes (Figs. 5, 4), a walker filmstrip
+    (Fig. 6), and a rendered filmstrip of every robot's RPCL policy beside its demonstrator,
+    from the suite's first RPCL run on each robot, on its evaluation states."""
+    from benchmarks.robot_figures import make_robot_figures, rpcl_filmstrips
+    from rpcl.envs import rendering_available
 
     runs: dict[str, Path | None] = {}
     n_states = 50
-    for robot in ("crazyflie", "walker"):
+    for robot in res.robots:
         g = res.group(robot, "rpcl")
         runs[robot] = _run_dir(res, g.records[0]) if g is not None and g.records else None
         if g is not None and robot == "crazyflie":
             n_states = int(g.stats["n_states"])
-    if runs["crazyflie"] is None and runs["walker"] is None:
-        return []
-    written = make_robot_figures(folder, runs["crazyflie"], runs["walker"], n_states)
-    return [
-        p
-        for k, v in written.items()
-        if k.startswith(("drone_", "walker_")) and isinstance(v, list)
-        for p in v
-    ]
+    paths: list[Path] = []
+    if runs.get("crazyflie") is not None or runs.get("walker") is not None:
+        written = make_robot_figures(folder, runs.get("crazyflie"), runs.get("walker"), n_states)
+        paths += [
+            p
+            for k, v in written.items()
+            if k.startswith(("drone_", "walker_")) and isinstance(v, list)
+            for p in v
+        ]
+    # Every robot's RPCL run beside its demonstrator, rendered (where a GL backend exists).
+    if rendering_available():
+        found = {r: run for r, run in runs.items() if run is not None}
+        paths += [p for v in rpcl_filmstrips(found, folder).values() for p in v]
+    return paths
 
 
 def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[str]]:
@@ -584,7 +591,8 @@ def make_figures(res: Any, folder: Path) -> tuple[dict[str, list[Path]], list[st
         ("Policy snapshots over training (stability)", lambda: snapshot_scores(res, folder)),
         ("Scale of the learned reward (mean |g|)", lambda: reward_scale_curves(res, folder)),
         (
-            "Drone landings, drone reward planes, walker filmstrip (Figs. 4-6)",
+            "Drone landings, drone reward planes, filmstrips: walker (Fig. 6), and every robot's"
+            " RPCL policy beside its demonstrator",
             lambda: robot_experiment_figures(res, folder),
         ),
     ]

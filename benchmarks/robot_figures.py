@@ -106,6 +106,68 @@ def walker_filmstrip(
     return _save(fig, folder, "walker_filmstrip")
 
 
+def robot_filmstrip(
+    task: Any,
+    episodes: dict[str, np.ndarray],
+    folder: Path,
+    frames: int = 6,
+    size: tuple[int, int] = (180, 240),
+) -> list[Path]:
+    """MuJoCo-rendered frames of each policy's episode, one row per policy (same start).
+
+    ``episodes`` maps a policy's name to its trajectory ``s_0..s_T``; each row shows
+    ``frames`` evenly spaced states of it (the robot's camera, :func:`rpcl.envs.default_camera`).
+    Raises :class:`rpcl.envs.RenderingUnavailableError` where no GL backend exists.
+    """
+    from rpcl.envs import StateRenderer
+
+    plt = _plt()
+    renderer = StateRenderer(task, *size)
+    try:
+        fig, axes = plt.subplots(
+            len(episodes), frames, figsize=(1.9 * frames, 1.6 * len(episodes)), squeeze=False
+        )
+        for r, (label, trajectory) in enumerate(episodes.items()):
+            picks = np.linspace(0, len(trajectory) - 1, frames).astype(int)
+            for c, i in enumerate(picks):
+                ax = axes[r, c]
+                ax.imshow(renderer.frame(trajectory[i]))
+                ax.set_xticks([])
+                ax.set_yticks([])
+                ax.set_title(f"t={i * task.control_period:.1f}s", fontsize=7)
+            axes[r, 0].set_ylabel(label, fontsize=9)
+        fig.suptitle(f"{task.task_id}: the same fixed initial state", fontsize=9)
+    finally:
+        renderer.close()
+    return _save(fig, folder, f"{task.task_id}_filmstrip_rendered")
+
+
+def rpcl_filmstrips(runs: dict[str, Path], folder: Path, frames: int = 6) -> dict[str, list[Path]]:
+    """For each run directory (robot -> run), a rendered filmstrip of the run's final policy
+    beside the demonstrator it learned from, both from the first fixed evaluation state.
+    Robots without an MJCF are left out."""
+    from controllers import load_demonstrator
+    from robots import load_task
+    from rpcl.checkpoint import load_policy
+
+    written: dict[str, list[Path]] = {}
+    for robot, run in runs.items():
+        meta = json.loads((Path(run) / "config.json").read_text())
+        task = load_task(meta["robot"])
+        if getattr(task, "model_path", None) is None:
+            continue
+        episodes: dict[str, np.ndarray] = {}
+        demonstrator = meta.get("demonstrator")
+        if demonstrator:
+            policy = load_demonstrator(demonstrator, task)
+            res = evaluate(task, policy, 1, policy_name=demonstrator, record=True)
+            episodes[demonstrator] = res.trajectories[0]
+        res = evaluate(task, load_policy(Path(run), task), 1, policy_name="rpcl", record=True)
+        episodes["rpcl"] = res.trajectories[0]
+        written[f"{robot}_filmstrip_rendered"] = robot_filmstrip(task, episodes, folder, frames)
+    return written
+
+
 def make_robot_figures(
     out: Path, drone_run: Path | None = None, walker_run: Path | None = None, episodes: int = 100
 ) -> dict[str, Any]:
