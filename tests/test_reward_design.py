@@ -325,3 +325,37 @@ def test_initial_log_std_sets_a_continuous_policys_exploration():
     np.testing.assert_allclose(std.detach().numpy(), np.e, rtol=0.2)  # bias 1 plus small weights
     with pytest.raises(ConfigError, match="init_log_std"):
         default_config("mountaincar", init_log_std=3.0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "walker-absorbing", "--demonstrator", "gait"], "no termination-free"),
+        (
+            ["train", "cartpole", "--demonstrator", "lqr-paper", "--set", "reward_grad_clip=0"],
+            "reward_grad_clip",
+        ),
+        (
+            ["train", "cartpole", "--demonstrator", "lqr-paper", "--set", "reward_l2=-1"],
+            "reward_l2",
+        ),
+        (
+            [
+                "train",
+                "cartpole",
+                "--demonstrator",
+                "lqr-paper",
+                "--set",
+                "reward_step_scale=horizon",
+                "--set",
+                "gammas=0.9,1.0",
+            ],
+            "reward_step_scale",
+        ),
+    ],
+)
+def test_bad_reward_options_exit_2_and_write_nothing(run_cli, tmp_path, argv, message):
+    out = tmp_path / "run"
+    rc, _, err = run_cli(*argv, "--episodes", "2", "--out", out)
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
