@@ -65,7 +65,7 @@ def fake_store(out):
             cell(
                 "rpcl",
                 seed,
-                [20, 30, 20, 30],
+                [5, 5, 5, 5],
                 "default",
                 FLAT,
                 {"score_mean": 25.0, "success_rate": 0.0},
@@ -116,3 +116,28 @@ def test_selection_reads_validation_states_only(tmp_path, capsys):
     assert select_main([str(tmp_path)]) == 0
     assert "chosen by the rule: recommended" in capsys.readouterr().out
     assert select_main([str(tmp_path / "nowhere")]) == 2
+
+
+def test_reference_built_from_a_run_holds_on_it_and_catches_a_regression(tmp_path):
+    from benchmarks.check import check
+    from benchmarks.reference import main as reference_main
+
+    fake_store(tmp_path / "run")
+    ref = tmp_path / "ref.toml"
+    assert reference_main([str(tmp_path / "run"), "--out", str(ref)]) == 0
+    text = ref.read_text()
+    assert "rpcl [default]" in text and "no score expectation" in text  # at the worst score
+    assert check(tmp_path / "run", ref)[0]
+    with ResultStore(tmp_path / "run") as store:  # RPCL recommended collapses on seed 1
+        store.write_cell(
+            key=("cartpole", "rpcl", "recommended", 1, "h"),
+            cell_id="rpcl-recommended-1",
+            kind="train",
+            status="done",
+            cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
+            evaluations=[_ev([10, 10, 10, 10])],
+            train={"reward_diagnostics": SHAPED},
+            error=None,
+            snapshots=[],
+        )
+    assert not check(tmp_path / "run", ref)[0]
