@@ -235,9 +235,11 @@ def check_model_file(task_cls: type[Task], ep: EntryPoint | None) -> list[str]:
     fix = f'ship it: in pyproject.toml, [tool.setuptools.package-data] "*" = ["{pattern}"]'
     if not path.is_file():
         return [f"{where}: model file {path} is missing from the installed package; {fix}"]
+    module_file = Path(_class_file(task_cls)).resolve()
+    if module_file.parent not in path.resolve().parents:
+        return []  # another package's file (the walker's is dm-control's): not ours to ship
     dist = getattr(ep, "dist", None) if ep is not None else None
     files = list(dist.files or ()) if dist is not None else []
-    module_file = Path(_class_file(task_cls)).resolve()
     installed = {Path(str(dist.locate_file(f))).resolve() for f in files} if dist else set()
     if module_file in installed:  # a regular install: its RECORD says what it shipped
         if path.resolve() not in installed:
