@@ -1002,10 +1002,13 @@ def table_ablation(res: Results) -> Table:
             groups.append((label, robot, demo))
     notes = _common_notes(res, res.robots) + notes
     notes += [
-        "Controls (design.md, evaluation protocol): `rpcl-rho0` learns g without any "
+        "Controls (the evaluation protocol): `rpcl-rho0` learns g without any "
         "demonstration (ρ = 0); `constant-reward` gives +1 per step, `frozen-reward` a "
-        "random reward net never updated — with zero value after failure either is already "
-        "a survival bonus; `ac-env` is the actor-critic on the environment reward. "
+        "random reward net never updated — on the standard tasks, with zero value after "
+        "failure, a positive one is already a survival bonus; on the termination-free "
+        "(`-absorbing`) versions a constant earns the same however the episode ends, while "
+        "a random g can still favour a goal at an extreme of the state (MountainCar); "
+        "`ac-env` is the actor-critic on the environment reward. "
         "`[paper-literal]` is RPCL with `rpcl.config.PAPER_LITERAL` (the text read "
         "literally: plain gradient steps, unbounded g, G values in the inventory, no "
         "advantage normalisation, no entropy bonus, no input scaling).",
