@@ -43,7 +43,7 @@ from benchmarks.store import CellRecord, ResultStore, divergence
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, parse_suite
 from benchmarks.verdict import reward_text, verdict_markdown
 
-# design.md, "Paper's results to compare against" (environment score, mean ± std).
+# docs/protocol.md, "The paper's results" (environment score, mean ± std).
 PAPER_TABLE1: dict[str, dict[str, str]] = {
     "cartpole": {"rpcl": "1000 ± 0", "demonstrator": "716 ± 310", "ac-env": "972 ± 148"},
     "mountaincar": {"rpcl": "135 ± 22", "demonstrator": "253 ± 143", "ac-env": "135 ± 32"},

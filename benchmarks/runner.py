@@ -292,7 +292,7 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
     )
     evaluations = []
     # "final": the checkpoint at the end of training. Any other checkpoint a trainer keeps
-    # (issue 9: best.pt) is evaluated on the same states under its own name.
+    # (e.g. a best.pt) is evaluated on the same states under its own name.
     checkpoints = {"final": run_dir / "checkpoint.pt"}
     for path in sorted(run_dir.glob("*.pt")):
         if path.name not in ("checkpoint.pt",) and not path.name.endswith(".tmp"):

@@ -1,4 +1,4 @@
-"""The ``rpcl`` command line (design.md, "Command line").
+"""The ``rpcl`` command line (docs/architecture.md).
 
 ::
 

@@ -4,7 +4,7 @@ Symbols follow the paper (Section 4 and Algorithm 1): ρ (``rho``), η (``eta``)
 (``gamma``), Γ (``gammas``), e (``min_episodes``), K (``reward_steps``), E (``episodes``),
 ε₁ (``reward_lr``), ε₂ (``policy_lr``), n (``n_samples``), N (``capacity``).
 
-The paper leaves several choices open (design.md, "What the paper leaves open"). Each is
+The paper leaves several choices open (docs/protocol.md, "What the paper leaves open"). Each is
 an option here with a documented default; :data:`PAPER_LITERAL` is the setting that reads
 the text as literally as it can be read.
 """
@@ -114,7 +114,7 @@ class RPCLConfig:
     stop_patience: int = 3
     plus_rollout: str = "sample"  # θ⁺ roll-out (line 26): "sample" from π or "greedy"
     s0: str = "sample"  # s0 of a reward step (line 26): fresh draw from the distribution
-    # Controls (issue 9): "learned" (RPCL), "constant" (+1 per step, never updated),
+    # Controls (docs/protocol.md): "learned" (RPCL), "constant" (+1 per step, never updated),
     # "frozen" (random reward net, never updated), "env" (AC with the env reward).
     reward_source: str = "learned"
     demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
@@ -212,7 +212,7 @@ def validate(c: RPCLConfig) -> None:
             bad(name, f"choose one of {list(allowed)}")
 
 
-# The paper's settings per robot (Section 4; design.md's table). Drone: e and E are not
+# The paper's settings per robot (Section 4; docs/protocol.md). Drone: e and E are not
 # given (the operator stopped at episode 279), so E = 279 and e = 0 reproduce that run.
 PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
     "cartpole": {},
@@ -237,7 +237,7 @@ PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
-# The text read as literally as it can be (issue 9): plain gradient steps with ε₁ and ε₂
+# The text read as literally as it can be (docs/protocol.md): plain gradient steps with ε₁ and ε₂
 # on the sums of Algorithm 1, unbounded reward, g(s_t) in Â_t, G values in the inventory,
 # no advantage normalisation, no entropy bonus, no bootstrap at the time limit.
 PAPER_LITERAL: dict[str, Any] = {

@@ -1,7 +1,7 @@
 """Recorded demonstrations: a demonstrator's trajectories in one ``.npz`` file with metadata.
 
 A demonstrator reaches the learner only as recorded demonstrations or as a callable policy
-(design.md), so this module takes *any* batched policy plus its name and parameters; it
+(docs/architecture.md), so this module takes *any* batched policy plus its name and parameters; it
 never imports ``controllers/``. Recording goes through :func:`rpcl.evaluation.rollout`, the
 same code path as evaluation.
 

@@ -53,7 +53,7 @@ class EvaluationResult:
         return len(self.scores)
 
     def summary(self) -> dict[str, Any]:
-        """The JSON record of design.md (``--json``) without per-step trajectories."""
+        """The JSON record of ``--json`` (docs/protocol.md) without per-step trajectories."""
         return {
             "robot": self.task,
             "policy": self.policy,

@@ -145,7 +145,7 @@ def test_cli_record(run_cli, tmp_path):
 
 
 def test_the_module_does_not_import_controllers():
-    """design.md: the learning code in rpcl/ never imports controllers/."""
+    """docs/architecture.md: the learning code in rpcl/ never imports controllers/."""
     code = (
         "import sys, rpcl.demonstrations; "
         "sys.exit(any(m == 'controllers' or m.startswith('controllers.') for m in sys.modules))"
