@@ -14,7 +14,7 @@ from rpcl.config import ConfigError, default_config
 from rpcl.learner import RPCL
 from rpcl.networks import NumpyActor, Policy
 from rpcl.sources import OnlineDemonstrations
-from tests.test_learner import Alternate, PointTask, small_config
+from test_learner import Alternate, PointTask, small_config
 
 
 def _same_trajectory(a, b) -> None:
