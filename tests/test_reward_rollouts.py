@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.stats import chi2_contingency
+from test_learner import Alternate, PointTask, small_config
 
 from controllers import load_demonstrator
 from robots import load_task
@@ -14,7 +15,6 @@ from rpcl.config import ConfigError, default_config
 from rpcl.learner import RPCL
 from rpcl.networks import NumpyActor, Policy
 from rpcl.sources import OnlineDemonstrations
-from test_learner import Alternate, PointTask, small_config
 
 
 def _same_trajectory(a, b) -> None:
