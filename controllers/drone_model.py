@@ -157,7 +157,7 @@ def error_state(state: np.ndarray, reference: np.ndarray) -> np.ndarray:
     MuJoCo's free joint gives the linear velocity in the world frame; the model's is in the
     body frame (Pinocchio's convention), hence ``v_body = Rᵀ v_world``.
     """
-    from robots.crazyflie.task import quat_to_rot
+    from robots.crazyflie.attitude import quat_to_rot
 
     R = quat_to_rot(state[:, 3:7])
     theta = np.array([pin.log3(r) for r in R])

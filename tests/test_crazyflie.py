@@ -8,7 +8,8 @@ import pinocchio as pin
 import pytest
 
 from robots import RobotError, load_task
-from robots.crazyflie.task import Crazyflie, quat_to_rot
+from robots.crazyflie.attitude import quat_to_rot
+from robots.crazyflie.task import Crazyflie
 
 
 @pytest.fixture(scope="module")

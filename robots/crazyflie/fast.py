@@ -5,7 +5,7 @@ A velocity action is tracked by an inner loop that runs at the physics rate (10 
 the loop costs ~150 small array operations per substep, ~300 µs, against ~2 µs for the
 substep's ``mj_step``: one training step took 15x its physics. Here the whole control
 period runs as one compiled call: numba compiles the *same* Python function the batch
-evaluates on arrays (:func:`robots.crazyflie.task.attitude_thrusts`), now on floats, and
+evaluates on arrays (:func:`robots.crazyflie.attitude.attitude_thrusts`), now on floats, and
 calls MuJoCo's C ``mj_step`` directly between substeps. Same expressions in the same order,
 IEEE arithmetic without fast-math contraction: the thrusts are the NumPy path's bit for bit
 (``tests/test_crazyflie_fast.py``), and so is the run (``tests/test_fingerprint.py``).
@@ -30,7 +30,7 @@ import mujoco
 import numba
 import numpy as np
 
-from robots.crazyflie import task as _task
+from robots.crazyflie import attitude as _attitude
 
 
 @cache
@@ -63,8 +63,8 @@ def _compiled(fn: Callable, **jitted: Callable) -> Callable:
 @cache
 def kernel() -> Callable:
     """The compiled control period (built and compiled once per process, ~1 s)."""
-    rotation = numba.njit(cache=False)(_task._rotation_columns)
-    attitude = _compiled(_task.attitude_thrusts, _rotation_columns=rotation)
+    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
+    attitude = _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
     mj_step = _mj_step()
 
     @numba.njit(cache=False)
