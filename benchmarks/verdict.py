@@ -16,8 +16,11 @@ from benchmarks.stats import hierarchical_bootstrap_ci
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
 
 if TYPE_CHECKING:
-    from benchmarks.report import GroupResult, Results
     from benchmarks.store import CellRecord
+
+# ``res`` below is a :class:`benchmarks.report.Results` and a group a ``GroupResult``; they are
+# read, not imported, so that the report can import this module without a circle.
+GroupResult = Results = Any
 
 # The RPCL row of a task: the configuration chosen on validation states, else the default.
 RPCL_VARIANTS = ("recommended", DEFAULT_VARIANT)
