@@ -21,7 +21,7 @@ from torch import nn
 
 from robots import Task
 from rpcl.config import RPCLConfig
-from rpcl.networks import Critic, NumpyActor, Policy
+from rpcl.networks import Critic, NumpyActor, Policy, action_features
 from rpcl.utility import geometric_sum
 
 
@@ -293,10 +293,7 @@ class ActorCritic:
         return x
 
     def action_features(self, actions: np.ndarray) -> torch.Tensor:
-        spec = self.task.action_spec
-        if spec.discrete:
-            return nn.functional.one_hot(torch.as_tensor(actions, dtype=torch.long), spec.n).float()
-        return torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(len(actions), -1))
+        return action_features(self.task.action_spec, actions)
 
     # -- the termination-free task versions --------------------------------------------------
     def absorbed_steps(self, traj: Trajectory) -> int:

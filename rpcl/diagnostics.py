@@ -38,6 +38,7 @@ import torch
 from scipy.stats import spearmanr
 
 from robots import Task
+from rpcl.networks import action_features
 
 PROBE_SIZE = 512
 SATURATION_LEVEL = 0.99
@@ -46,7 +47,7 @@ DEGENERATE_SPREAD = 0.05
 DEMONSTRATION_PROBES = 20
 
 # Probe streams of Task.probe_rng (the purpose argument).
-_BOX, _INITIAL_STATES = 0, 1
+_BOX, _INITIAL_STATES, _ACTIONS = 0, 1, 2
 
 
 def probe_observations(task: Task, n: int = PROBE_SIZE) -> np.ndarray:
@@ -57,8 +58,7 @@ def probe_observations(task: Task, n: int = PROBE_SIZE) -> np.ndarray:
 
 def probe_actions(task: Task, n: int = PROBE_SIZE) -> np.ndarray:
     """Uniform random actions paired with :func:`probe_observations` (state-action rewards)."""
-    spec, rng = task.action_spec, task.probe_rng(_BOX)
-    rng.uniform(size=(n, task.observation_dim))  # skip the observations' draws
+    spec, rng = task.action_spec, task.probe_rng(_ACTIONS)
     if spec.discrete:
         return rng.integers(0, spec.n, size=n)
     return rng.uniform(spec.low, spec.high, size=(n, *spec.shape))
@@ -106,9 +106,4 @@ def torch_inputs(task: Task, observations: np.ndarray, actions: np.ndarray | Non
     x = torch.as_tensor(np.asarray(observations, dtype=np.float32))
     if actions is None:
         return x
-    spec = task.action_spec
-    if spec.discrete:
-        a = torch.nn.functional.one_hot(torch.as_tensor(actions, dtype=torch.long), spec.n)
-    else:
-        a = torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(len(actions), -1))
-    return torch.cat([x, a.float()], dim=1)
+    return torch.cat([x, action_features(task.action_spec, actions)], dim=1)

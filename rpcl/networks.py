@@ -50,6 +50,14 @@ def mlp(inputs: int, hidden: Sequence[int], outputs: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def action_features(spec: ActionSpec, actions: np.ndarray) -> torch.Tensor:
+    """Actions as reward-network inputs: one-hot for a discrete space, the raw vector for a
+    continuous one, shape ``(T, n or dim)``."""
+    if spec.discrete:
+        return nn.functional.one_hot(torch.as_tensor(actions, dtype=torch.long), spec.n).float()
+    return torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(len(actions), -1))
+
+
 class RewardNet(nn.Module):
     """``g(x|φ)`` of eq. 1, on the observation (or observation and action).
 
