@@ -48,6 +48,8 @@ def validation_rows(out: str | Path, method: str = "rpcl") -> list[dict[str, Any
         train = r.train or {}
         val = train.get("validation") or {}
         diag = train.get("reward_diagnostics") or {}
+        final = r.evaluations.get("final")
+        higher = (final.summary or {}).get("higher_is_better", True) if final else True
         rows.append(
             {
                 "task": r.robot,
@@ -60,11 +62,7 @@ def validation_rows(out: str | Path, method: str = "rpcl") -> list[dict[str, Any
                 "reward_spread": diag.get("reward_spread"),
                 "reward_saturated_frac": diag.get("reward_saturated_frac"),
                 "reward_rank_corr": diag.get("reward_rank_corr"),
-                "higher_is_better": (r.evaluations.get("final").summary or {}).get(
-                    "higher_is_better", True
-                )
-                if r.evaluations.get("final") is not None
-                else True,
+                "higher_is_better": higher,
             }
         )
     return sorted(rows, key=lambda x: (x["task"], x["variant"], x["seed"]))

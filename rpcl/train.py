@@ -35,6 +35,7 @@ from rpcl.diagnostics import (
     reward_to_go_rank_correlation,
     torch_inputs,
 )
+from rpcl.evaluation import rollout
 from rpcl.learner import RPCL, NonFiniteError
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -310,7 +311,6 @@ def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[st
     if demonstrator is None:
         return out
     from controllers import load_demonstrator  # wiring: the learner never imports it
-    from rpcl.evaluation import rollout
 
     task = learner.task
     result = rollout(
