@@ -9,7 +9,6 @@ environment reward, the controls and the IRL baselines differ only in
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -21,6 +20,7 @@ from torch import nn
 
 from robots import Task
 from rpcl.config import RPCLConfig
+from rpcl.loop import TrainingLoop
 from rpcl.networks import Critic, NumpyActor, Policy, action_features
 from rpcl.utility import geometric_sum
 
@@ -47,7 +47,7 @@ class Trajectory:
 
 
 class DemonstrationSource(Protocol):
-    """Gives the demonstration ``τ*_{s0}`` for an initial state (Algorithm 1, line 27)."""
+    """Gives the demonstration ``τ*_{s0}`` for an initial state (Algorithm 1, line 28)."""
 
     def demonstrate(self, s0: np.ndarray) -> Trajectory: ...
 
@@ -192,7 +192,7 @@ def run_episodes(
     ]
 
 
-class ActorCritic:
+class ActorCritic(TrainingLoop):
     """Advantage actor-critic on a reward supplied by the subclass.
 
     Parameters
@@ -247,11 +247,8 @@ class ActorCritic:
             return lambda obs: sample(obs, rng)
         return lambda obs: actor.to_env(sample(obs, rng))
 
-    def greedy_act(self, obs: np.ndarray) -> np.ndarray:
-        return self.actor.to_env(self.actor.greedy(obs))
-
     def draw_s0(self) -> np.ndarray:
-        """ "Initialize state s0" (lines 15 and 25): the training distribution, own stream."""
+        """ "Initialize state s0" (lines 15 and 26): the training distribution, own stream."""
         return self.task.sample_initial_states(self.s0_rng, 1)[0]
 
     def _episode(
@@ -316,10 +313,6 @@ class ActorCritic:
     def after_episode(self, traj: Trajectory) -> dict[str, Any]:
         """The method's reward update after the policy step (nothing for a fixed reward)."""
         return {}
-
-    def should_stop(self) -> bool:
-        """Algorithm 1, line 12 (after episode e). Never reads the environment reward."""
-        return False
 
     def summary(self) -> dict[str, Any]:
         """Counters reported beside the score (demonstrations, environment steps)."""
@@ -402,22 +395,9 @@ class ActorCritic:
         stats["demonstrations"] = self.demonstrations_used
         return stats
 
-    def train(
-        self,
-        episodes: int | None = None,
-        callback: Callable[[dict[str, Any]], bool | None] | None = None,
-    ) -> dict[str, Any]:
-        """Run until ``episodes`` (default E) or the stop condition; ``callback`` may stop."""
-        total = self.config.episodes if episodes is None else episodes
-        start = time.perf_counter()
-        while self.episode < total:  # line 11
-            if self.episode > self.config.min_episodes and self.should_stop():  # lines 12-14
-                self.stopped_early = True
-                break
-            stats = self.train_episode()
-            if callback is not None and callback(stats) is False:
-                break
-        return {**self.summary(), "wall_time_s": time.perf_counter() - start}
+    def train_step(self) -> dict[str, Any]:
+        """The loop's step (:class:`rpcl.loop.TrainingLoop`): one episode."""
+        return self.train_episode()
 
     # -- checkpoints ----------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -30,11 +30,11 @@ class RPCLConfig:
 
     # -- Algorithm 1 and eq. 6-8 ----------------------------------------------------------
     rho: float = 0.99  # ρ: weight of the demonstration margin in eq. 6, in [0, 1)
-    eta: float = 0.99  # η: decay of ρ after every reward step (Algorithm 1, line 31)
+    eta: float = 0.99  # η: decay of ρ after every reward step (Algorithm 1, line 32)
     gamma: float = 0.995  # γ of the policy step and of G in the first term of eq. 6
     gammas: tuple[float, ...] = (0.9, 0.995)  # Γ of the stereo utility (eq. 3)
     min_episodes: int = 200  # e: no stop before this episode (line 12)
-    reward_steps: int = 1  # K: φ updates per scheduled reward step (lines 24-29)
+    reward_steps: int = 1  # K: φ updates per scheduled reward step (lines 24-31)
     episodes: int = 5000  # E: maximum learning episodes (line 11)
     reward_lr: float = 0.1  # ε₁, learning rate of φ
     policy_lr: float = 0.01  # ε₂, learning rate of θ
@@ -45,7 +45,7 @@ class RPCLConfig:
     reward_input: str = "state"  # "state" (eq. 1) or "state_action" (BipedalWalker, 28 inputs)
 
     # -- what the paper leaves open -------------------------------------------------------
-    # φ optimiser: "sgd" is Algorithm 1 line 28 verbatim (φ ← φ − ε₁ ∇); "adam" rescales it.
+    # φ optimiser: "sgd" is Algorithm 1 line 30 verbatim (φ ← φ − ε₁ ∇); "adam" rescales it.
     reward_optimizer: str = "sgd"
     # θ optimiser: "adam" (A2C practice) or "sgd" (line 18 verbatim: θ ← θ + ε₂ Σ ∇logπ Â).
     policy_optimizer: str = "adam"
@@ -112,14 +112,13 @@ class RPCLConfig:
     # line 29), for ``stop_patience`` consecutive φ steps.
     stop: str = "none"
     stop_patience: int = 3
-    plus_rollout: str = "sample"  # θ⁺ roll-out (line 26): "sample" from π or "greedy"
-    s0: str = "sample"  # s0 of a reward step (line 26): fresh draw from the distribution
+    plus_rollout: str = "sample"  # θ⁺ roll-out (line 27): "sample" from π or "greedy"
     # Controls (docs/protocol.md): "learned" (RPCL), "constant" (+1 per step, never updated),
     # "frozen" (random reward net, never updated), "env" (AC with the env reward).
     reward_source: str = "learned"
     demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
     # How a reward step with K > 1 runs its K θ⁺ roll-outs and K demonstrations (lines
-    # 24-27): "batched" steps them together (one K-copy simulator, one demonstrator batch),
+    # 24-28): "batched" steps them together (one K-copy simulator, one demonstrator batch),
     # then takes the K φ steps in order; "sequential" runs each roll-out and demonstration
     # just before its φ step, as the pseudocode is written. Both take the same inventory
     # samples and s0 draws; a sampled θ⁺ roll-out (and a noisy demonstrator, demo_epsilon
@@ -153,7 +152,6 @@ _CHOICES = {
     "policy_loss": ("mean", "sum"),
     "stop": ("none", "utility"),
     "plus_rollout": ("sample", "greedy"),
-    "s0": ("sample",),
     "reward_source": ("learned", "constant", "frozen", "env"),
     "input_scaling": ("task", "none"),
     "reward_rollouts": ("batched", "sequential"),

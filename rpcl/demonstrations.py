@@ -203,34 +203,6 @@ class DemonstrationSet:
         """:func:`robots.states_hash` of the initial states."""
         return states_hash(self.robot, self.initial_states)
 
-    def nearest(self, s0: np.ndarray) -> int | np.ndarray:
-        """Index of the recorded initial state nearest (Euclidean) to ``s0``.
-
-        For demonstrators that cannot be re-run from an arbitrary state: the learner uses
-        the demonstration whose start is closest.
-
-        Parameters
-        ----------
-        s0
-            One state ``(state_dim,)`` or a batch ``(B, state_dim)``.
-
-        Returns
-        -------
-        int or numpy.ndarray
-            An index for one state, an integer array ``(B,)`` for a batch.
-        """
-        arr = np.asarray(s0, dtype=np.float64)
-        single = arr.ndim == 1
-        arr = np.atleast_2d(arr)
-        if arr.ndim != 2 or arr.shape[1] != self.initial_states.shape[1]:
-            raise RobotError(
-                f"nearest: a state has {self.initial_states.shape[1]} components, "
-                f"got shape {np.shape(s0)}"
-            )
-        d2 = ((arr[:, None, :] - self.initial_states[None, :, :]) ** 2).sum(axis=2)
-        idx = np.argmin(d2, axis=1)
-        return int(idx[0]) if single else idx
-
     def observations(self, task: Task) -> list[np.ndarray]:
         """Each trajectory as the policy's observations ``task.observe(s_t)``."""
         return [task.observe(traj) for traj in self.trajectories]

@@ -106,9 +106,6 @@ class Policy(nn.Module):
         std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
         return torch.distributions.Independent(torch.distributions.Normal(mean, std), 1)
 
-    def numpy_actor(self) -> NumpyActor:
-        return NumpyActor(self)
-
 
 class NumpyActor:
     """A frozen NumPy copy of a :class:`Policy` for fast acting (one row or a batch)."""

@@ -1,17 +1,15 @@
-"""Where demonstrations come from (Algorithm 1, line 27: "Obtain a demonstration τ*_{s0}").
+"""Where demonstrations come from (Algorithm 1, line 28: "Obtain a demonstration τ*_{s0}").
 
-* :class:`OnlineDemonstrations` runs a demonstrator — any batched policy, such as the
-  model-based controllers — from the very same ``s0`` as the learner's roll-out.
-* :class:`DatasetDemonstrations` takes the recorded demonstration whose initial state is
-  nearest to ``s0``, for demonstrators that cannot be re-run.
+:class:`OnlineDemonstrations` runs a demonstrator — any batched policy, such as the
+model-based controllers — from the very same ``s0`` as the learner's roll-out;
+:class:`NoisyPolicy` degrades one on purpose. (The baselines learn from a recorded
+:class:`rpcl.demonstrations.DemonstrationSet` instead.)
 
 The learner receives either as a :class:`rpcl.learner.DemonstrationSource`; it never
 imports a controller.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 
@@ -95,21 +93,3 @@ class OnlineDemonstrations:
             traj.truncated = not ended and traj.length >= self.task.time_limit
             out.append(traj)
         return out
-
-
-class DatasetDemonstrations:
-    """Serve the recorded demonstration whose initial state is nearest to ``s0``.
-
-    ``dataset`` is a :class:`rpcl.demonstrations.DemonstrationSet` (or anything with
-    ``trajectories``, optional ``actions`` and ``nearest(s0)``).
-    """
-
-    def __init__(self, task: Task, dataset: Any) -> None:
-        self.task, self.dataset = task, dataset
-        self.count = 0
-
-    def demonstrate(self, s0: np.ndarray) -> Trajectory:
-        i = self.dataset.nearest(s0)
-        actions = self.dataset.actions[i] if getattr(self.dataset, "actions", None) else None
-        self.count += 1
-        return _trajectory(self.task, self.dataset.trajectories[i], actions)

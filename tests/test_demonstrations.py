@@ -88,7 +88,7 @@ def test_mismatch_is_refused(recorded, kwargs, field):
         load_demonstrations(path, **kwargs)
 
 
-def test_states_only_and_nearest(tmp_path):
+def test_states_only(tmp_path):
     task = load_task("mountaincar")
     d = load_demonstrator("energy", task)
     states = training_initial_states(task, 5, seed=1)
@@ -96,10 +96,6 @@ def test_states_only_and_nearest(tmp_path):
     assert demos.actions is None
     back = load_demonstrations(demos.save(tmp_path / "m.npz"), task=task, demonstrator="energy")
     assert back.actions is None and back.params == {}
-    assert back.nearest(states[3] + 1e-4) == 3
-    np.testing.assert_array_equal(back.nearest(states[::-1]), [4, 3, 2, 1, 0])
-    with pytest.raises(RobotError, match="2 components"):
-        back.nearest(np.zeros(3))
     assert [o.shape[1] for o in back.observations(task)] == [2] * 5
 
 

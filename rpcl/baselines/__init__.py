@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
@@ -292,31 +291,3 @@ def build_baseline(
         need_actions=getattr(cls, "needs_actions", False),
     )
     return cls(task, config, settings, demos, seed)
-
-
-class OfflineTrainer:
-    """The loop of the baselines that do not learn by the actor-critic (BC, MaxEnt):
-    ``episodes`` counts their own steps (epochs, IRL iterations); ``train_step`` does one
-    and returns its log row, ``summary`` the counters; ``callback`` may stop the run."""
-
-    episode: int
-    config: Any
-
-    def train_step(self) -> dict[str, Any]:
-        raise NotImplementedError
-
-    def summary(self) -> dict[str, Any]:
-        raise NotImplementedError
-
-    def train(
-        self,
-        episodes: int | None = None,
-        callback: Callable[[dict[str, Any]], bool | None] | None = None,
-    ) -> dict[str, Any]:
-        total = self.config.episodes if episodes is None else episodes
-        start = time.perf_counter()
-        while self.episode < total:
-            stats = self.train_step()
-            if callback is not None and callback(stats) is False:
-                break
-        return {**self.summary(), "wall_time_s": time.perf_counter() - start}

@@ -30,9 +30,10 @@ from torch import nn
 
 from robots import Task
 from rpcl.actor_critic import check_finite
-from rpcl.baselines import BaselineConfig, OfflineTrainer, demo_counts
+from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
+from rpcl.loop import TrainingLoop
 from rpcl.networks import Policy
 
 
@@ -68,7 +69,7 @@ class BCConfig(BaselineConfig):
         self.check_choice("continuous_loss", ("nll", "mse"))
 
 
-class BehaviourCloning(OfflineTrainer):
+class BehaviourCloning(TrainingLoop):
     """Fit π_θ to the demonstrations' actions; same interface as the actor-critic trainers.
 
     Parameters

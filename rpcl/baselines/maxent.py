@@ -46,9 +46,10 @@ from scipy import sparse
 
 from robots import RobotError, Task
 from rpcl.actor_critic import NonFiniteError
-from rpcl.baselines import BaselineConfig, OfflineTrainer, demo_counts
+from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
+from rpcl.loop import TrainingLoop
 
 KIND = "maxent"
 
@@ -168,7 +169,7 @@ class TabularPolicy:
         return np.minimum((cdf < u).sum(axis=1), q.shape[1] - 1)
 
 
-class MaxEntIRL(OfflineTrainer):
+class MaxEntIRL(TrainingLoop):
     """Ziebart et al. 2008 on the discretised MountainCar; same interface as the trainers.
 
     Parameters
