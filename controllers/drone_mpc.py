@@ -20,16 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Demonstrator
 from controllers.drone_model import DroneModel, error_state
-from controllers.mpc import CondensedQP
+from controllers.mpc import CondensedQP, RecedingHorizon
 from robots import Task
 
 # Phases of the flight plan.
 CLIMB, CRUISE, DESCEND = 0, 1, 2
 
 
-class DroneMPC(Demonstrator):
+class DroneMPC(RecedingHorizon):
     """Linear MPC on rotor thrusts with the paper's take-off / level flight / descent plan.
 
     Parameters
@@ -101,34 +100,12 @@ class DroneMPC(Demonstrator):
         self.nx, self.nu = nx, nu
         self.Q, self.R, self.P = Q, R, self.qp.P
 
-    def solve(self, x0: np.ndarray, row: int = 0) -> np.ndarray:
-        """Thrust deviations ``(N, nu)`` from hover for error state ``x0``; never raises
-        (:meth:`controllers.mpc.CondensedQP.solve`: a failed solve falls back to the shifted
-        previous plan, or hover)."""
-        return self.qp.solve(x0, row)
-
-    @property
-    def failures(self) -> int:
-        """QP solves that failed and fell back (over this object's life)."""
-        return self.qp.failures
-
-    @property
-    def solves(self) -> int:
-        return self.qp.solves
-
-    @property
-    def solve_times(self) -> list[float]:
-        """Wall time of every solve (s), for benchmarks."""
-        return self.qp.solve_times
-
     # -- the policy ------------------------------------------------------------------------
     def reset(self, observation: np.ndarray, state: np.ndarray) -> None:
         B = len(state)
         self._phase = np.full(B, CLIMB)
         self._start_xy = np.array(state[:, :2], dtype=np.float64) if B else np.zeros((0, 2))
-        self.qp.reset(B)
-        self._last_state = np.full((B, 13), np.nan)  # NaN never equals: the first call solves
-        self._last_thrust = np.tile(self.model.hover_thrust, (B, 1))
+        self.reset_plans(state, self.model.hover_thrust)
 
     def reference(self, state: np.ndarray) -> np.ndarray:
         """Carrot set-points ``(B, 3)`` along the flight plan; advances the phases."""
@@ -160,14 +137,9 @@ class DroneMPC(Demonstrator):
         ref = self.reference(state)
         x = error_state(state, ref)
         m = self.model
-        # Rows whose state has not changed (episodes that ended and are held by the
-        # evaluation loop) keep their last command instead of costing a solve.
-        unchanged = np.all(state == self._last_state, axis=1)
-        thrust = self._last_thrust.copy()
-        for i in np.flatnonzero(~unchanged):
-            thrust[i] = m.hover_thrust + self.solve(x[i], i)[0]
+        thrust = self.receding_inputs(state, x, m.hover_thrust)
         thrust = np.clip(thrust, m.thrust_low, m.thrust_high)
-        self._last_state, self._last_thrust = np.array(state, dtype=np.float64), thrust
+        self.remember(state, thrust)
         return (thrust - m.thrust_low) / (m.thrust_high - m.thrust_low)
 
     def params(self) -> dict[str, Any]:

@@ -406,10 +406,53 @@ def bryson_weights(task: Task, lin: LinearModel) -> tuple[np.ndarray, np.ndarray
     return q, r
 
 
+def regulator_weights(
+    task: Task,
+    lin: LinearModel,
+    q_weights: tuple[float, ...] | None,
+    r: float | tuple[float, ...] | None,
+    who: str,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The diagonals of ``Q`` and ``R`` a regulator on ``lin`` uses: the ones given, or
+    Bryson's rule (:func:`bryson_weights`) for those not given.
+
+    Parameters
+    ----------
+    task, lin
+        The task and its linear model.
+    q_weights
+        One weight per state component (MuJoCo order), or None.
+    r
+        One weight for every input, one per input, or None.
+    who
+        The demonstrator's name, for the message.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(q, r)``, shapes ``(nx,)`` and ``(nu,)``.
+
+    Raises
+    ------
+    RobotError
+        Not ``nx`` non-negative Q weights, or an R weight that is not positive.
+    """
+    q_default, r_default = bryson_weights(task, lin)
+    q = q_default if q_weights is None else np.asarray(q_weights, dtype=np.float64)
+    rr = r_default if r is None else np.broadcast_to(np.asarray(r, dtype=np.float64), (lin.nu,))
+    if q.shape != (lin.nx,) or np.any(q < 0) or np.any(rr <= 0):
+        raise RobotError(
+            f"{who}: need {lin.nx} non-negative Q weights (one per state component "
+            f"{task.state_names}) and R > 0 ({lin.nu} input(s))"
+        )
+    return q, np.array(rr)
+
+
 __all__ = [
     "LinearModel",
     "bryson_weights",
     "linearize",
     "operating_point",
+    "regulator_weights",
     "state_limits",
 ]

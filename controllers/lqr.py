@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from controllers.base import Demonstrator
-from controllers.linear import bryson_weights, linearize
+from controllers.linear import linearize, regulator_weights
 from robots import RobotError, Task
 
 
@@ -70,18 +70,11 @@ class LQR(Demonstrator):
     ) -> None:
         super().__init__(task)
         self.linear = lin = linearize(task)
-        q_default, r_default = bryson_weights(task, lin)
-        q = q_default if q_weights is None else np.asarray(q_weights, dtype=np.float64)
-        rr = r_default if r is None else np.broadcast_to(np.asarray(r, dtype=np.float64), (lin.nu,))
-        if q.shape != (lin.nx,) or np.any(q < 0) or np.any(rr <= 0):
-            raise RobotError(
-                f"lqr: need {lin.nx} non-negative Q weights (one per state component "
-                f"{task.state_names}) and R > 0 ({lin.nu} input(s))"
-            )
-        self.q_weights, self.r_weights = q, np.array(rr)
+        self.q_weights, self.r_weights = regulator_weights(task, lin, q_weights, r, "lqr")
         self.Ad, self.Bd = lin.Ad, lin.Bd
         try:
-            K, _, _ = control.dlqr(self.Ad, self.Bd, np.diag(q), np.diag(self.r_weights))
+            Q, R = np.diag(self.q_weights), np.diag(self.r_weights)
+            K, _, _ = control.dlqr(self.Ad, self.Bd, Q, R)
         except Exception as exc:  # e.g. a Q that leaves an unstable mode unobserved
             raise RobotError(
                 f"lqr: {task.task_id}: the Riccati equation has no solution: {exc}"

@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from controllers.base import Demonstrator
-from controllers.linear import bryson_weights, linearize
+from controllers.linear import linearize, regulator_weights
 from robots import RobotError, Task
 
 
@@ -164,7 +164,53 @@ class CondensedQP:
         return plan
 
 
-class MPC(Demonstrator):
+class RecedingHorizon(Demonstrator):
+    """A demonstrator that solves its :class:`CondensedQP` (``self.qp``) for every episode
+    whose state changed and applies the plan's first input: what ``mpc`` and the drone's
+    landing MPC share.
+
+    Rows whose state has not changed (episodes that ended and are held by the evaluation
+    loop) keep their last command instead of costing a solve.
+    """
+
+    qp: CondensedQP
+
+    def reset_plans(self, state: np.ndarray, hold: np.ndarray) -> None:
+        """Forget every plan; until its first solve a row commands ``hold``."""
+        B = len(state)
+        self.qp.reset(B)
+        self._last_state = np.full((B, self.task.state_dim), np.nan)  # NaN: the first call solves
+        self._last_input = np.tile(hold, (B, 1))
+
+    def receding_inputs(self, state: np.ndarray, x: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        """``u0`` plus the first planned input of error state ``x`` for every row whose
+        state changed, the last command (:meth:`remember`) for the others; ``(B, nu)``."""
+        unchanged = np.all(state == self._last_state, axis=1)
+        u = self._last_input.copy()
+        for i in np.flatnonzero(~unchanged):
+            u[i] = u0 + self.qp.solve(x[i], i)[0]
+        return u
+
+    def remember(self, state: np.ndarray, u: np.ndarray) -> None:
+        """The command ``u`` given for ``state``: kept while a row's state stays the same."""
+        self._last_state, self._last_input = np.array(state, dtype=np.float64), u
+
+    @property
+    def failures(self) -> int:
+        """QP solves that failed and fell back (over this object's life)."""
+        return self.qp.failures
+
+    @property
+    def solves(self) -> int:
+        return self.qp.solves
+
+    @property
+    def solve_times(self) -> list[float]:
+        """Wall time of every solve (s), for benchmarks."""
+        return self.qp.solve_times
+
+
+class MPC(RecedingHorizon):
     """Linear MPC for any MuJoCo robot with continuous actions, from its task spec alone.
 
     The linear model, operating point, holding command, input bounds and Bryson weights are
@@ -204,19 +250,11 @@ class MPC(Demonstrator):
                 f"mpc drives continuous-action variants; {task.task_id} has discrete actions"
             )
         self.linear = lin = linearize(task)
-        q_default, r_default = bryson_weights(task, lin)
-        q = q_default if q_weights is None else np.asarray(q_weights, dtype=np.float64)
-        rr = r_default if r is None else np.broadcast_to(np.asarray(r, dtype=np.float64), (lin.nu,))
-        if q.shape != (lin.nx,) or np.any(q < 0) or np.any(rr <= 0):
-            raise RobotError(
-                f"mpc: need {lin.nx} non-negative Q weights (one per state component "
-                f"{task.state_names}) and R > 0 ({lin.nu} input(s))"
-            )
-        self.q_weights, self.r_weights = q, np.array(rr)
+        self.q_weights, self.r_weights = regulator_weights(task, lin, q_weights, r, "mpc")
         self.qp = CondensedQP(
             lin.Ad,
             lin.Bd,
-            np.diag(q),
+            np.diag(self.q_weights),
             np.diag(self.r_weights),
             horizon,
             lin.u_low - lin.u0,
@@ -227,35 +265,14 @@ class MPC(Demonstrator):
         self.reset(np.zeros((0, task.observation_dim)), np.zeros((0, task.state_dim)))
 
     def reset(self, observation: np.ndarray, state: np.ndarray) -> None:
-        B = len(state)
-        self.qp.reset(B)
-        self._last_state = np.full((B, self.task.state_dim), np.nan)  # NaN: the first call solves
-        self._last_u = np.tile(self.linear.u0, (B, 1))
+        self.reset_plans(state, self.linear.u0)
 
     def act(self, observation: np.ndarray, state: np.ndarray) -> np.ndarray:
-        if len(state) != len(self._last_u):
+        if len(state) != len(self._last_input):
             self.reset(observation, state)
-        x = self.linear.error(state)
-        # Rows whose state has not changed (episodes that ended and are held by the
-        # evaluation loop) keep their last command instead of costing a solve.
-        unchanged = np.all(state == self._last_state, axis=1)
-        u = self._last_u.copy()
-        for i in np.flatnonzero(~unchanged):
-            u[i] = self.linear.u0 + self.qp.solve(x[i], i)[0]
-        self._last_state, self._last_u = np.array(state, dtype=np.float64), u
+        u = self.receding_inputs(state, self.linear.error(state), self.linear.u0)
+        self.remember(state, u)
         return self.linear.to_action(u, self.task)
-
-    @property
-    def failures(self) -> int:
-        return self.qp.failures
-
-    @property
-    def solves(self) -> int:
-        return self.qp.solves
-
-    @property
-    def solve_times(self) -> list[float]:
-        return self.qp.solve_times
 
     def params(self) -> dict[str, Any]:
         r = self.r_weights.tolist()
