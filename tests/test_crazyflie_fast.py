@@ -1,4 +1,4 @@
-"""The drone's inner loop written out (issue 14): the same control law as before, and a
+"""The drone's inner loop written out for speed: the same control law as the batch, and a
 one-copy path that computes exactly what the batch computes."""
 
 from __future__ import annotations

@@ -107,7 +107,7 @@ def test_mpc_of_the_drone_is_its_specialisation() -> None:
 
 
 def test_a_robot_from_outside_gets_lqr_and_mpc_for_free(double_pendulum) -> None:
-    """The done-when of issue 15: MJCF and task spec only, ``lqr`` balances it."""
+    """A robot brought from outside: MJCF and task spec only, ``lqr`` balances it."""
     task = double_pendulum
     assert {"lqr", "mpc"} <= set(demonstrators_for(task.name))
     lin = linearize(task)

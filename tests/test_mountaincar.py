@@ -1,6 +1,6 @@
 """MountainCar's NumPy batch equals gymnasium's own environments, step for step, bit for bit.
 
-Issue 14: evaluation and training step :class:`MountainCarBatch`; gymnasium's
+Evaluation and training step :class:`MountainCarBatch` (for speed); gymnasium's
 ``MountainCar-v0`` and ``MountainCarContinuous-v0`` (:class:`GymnasiumMountainCars`) are
 the reference. Both are driven from the task's fixed evaluation states with the same
 actions: the energy-pumping demonstrator's (which reaches the goal) mixed with random ones

@@ -68,7 +68,7 @@ def test_unknown_section_is_a_value_error():
 
 
 def test_throughput_section_tiny():
-    """Issue 14's section on tiny runs: every control step counted, the quick-mode budget
+    """The throughput section on tiny runs: every control step counted, the quick-mode budget
     row marked not measured, MountainCar's batch faster than gymnasium's envs."""
     tp = perf.throughput_figures(
         runs={"crazyflie": ("pi", 1, {}), "walker": ("gait", 1, {"reward_steps": 2})},

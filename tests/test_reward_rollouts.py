@@ -1,4 +1,4 @@
-"""The batched reward step (issue 14): the same numbers as the sequential one where the
+"""The batched reward step (K roll-outs at once, for speed): the same numbers as the sequential one where the
 random-number order allows, the same distribution where it does not."""
 
 from __future__ import annotations

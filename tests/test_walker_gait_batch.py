@@ -1,4 +1,4 @@
-"""The gait's kinematics batch (issue 14): the same numbers as the per-row formulas."""
+"""The gait's kinematics, batched for speed: the same numbers as the per-row formulas."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The crazyflie's one-copy control period, compiled (issue 14: training throughput).
+"""The crazyflie's one-copy control period, compiled (for training throughput).
 
 A velocity action is tracked by an inner loop that runs at the physics rate (10 substeps of
 2 ms per 20 ms control period, :meth:`robots.crazyflie.task.Crazyflie.step`). In NumPy,
