@@ -103,23 +103,20 @@ def check_value(value: Any, annotation: Any) -> Any:
     if annotation is Any:
         return value
     if annotation is bool:
-        if isinstance(value, bool | np.bool_):
+        if _is_bool(value):
             return bool(value)
         raise SchemaError(f"expected {want}")
     if annotation is int:
-        if isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_):
+        if isinstance(value, int | np.integer) and not _is_bool(value):
             return int(value)
         raise SchemaError(f"expected {want}")
     if annotation is float:
-        if isinstance(value, int | float | np.integer | np.floating) and not isinstance(
-            value, bool | np.bool_
-        ):
+        if isinstance(value, int | float | np.integer | np.floating) and not _is_bool(value):
             try:
                 number = float(value)
             except OverflowError:  # an integer beyond any float
                 number = math.inf
-            if not math.isfinite(number):
-                raise SchemaError(f"expected {want}, not {_short(repr(value))}")
+            _check_finite(number, want, repr(value))
             return number
         raise SchemaError(f"expected {want}")
     if annotation is str:
@@ -159,6 +156,17 @@ def check_value(value: Any, annotation: Any) -> Any:
             return value
         raise SchemaError(f"expected {want}")
     return value  # an annotation this schema does not know: the owner's checks decide
+
+
+def _is_bool(value: Any) -> bool:
+    """A bool (Python's or NumPy's): never a number here, although ``bool`` is an ``int``."""
+    return isinstance(value, bool | np.bool_)
+
+
+def _check_finite(number: float, want: str, written: str) -> None:
+    """The one finiteness check: ``inf`` and ``nan`` are never a setting's value."""
+    if not math.isfinite(number):
+        raise SchemaError(f"expected {want}, not {_short(written)}")
 
 
 def _item(value: Any, annotation: Any, index: int, want: str) -> Any:
@@ -211,8 +219,8 @@ def parse_text(text: str, annotation: Any) -> Any:
     else:
         if str in kinds and not isinstance(value, str):
             value = raw  # a string field: `name=1` is the string "1"
-        elif isinstance(value, float) and not math.isfinite(value):
-            raise SchemaError(f"expected {describe(annotation)}, not {raw!r}")
+        elif isinstance(value, float):  # also where the type would take any value
+            _check_finite(value, describe(annotation), repr(raw))
     return check_value(value, annotation)
 
 
@@ -262,8 +270,7 @@ def check_values(
     """
     out = {}
     for key, value in values.items():
-        if key not in types_:
-            raise SchemaError(f"unknown {what} {key!r}; known: {', '.join(sorted(types_))}")
+        _check_known(key, types_, f"unknown {what} {key!r}")
         try:
             out[key] = check_value(value, types_[key])
         except SchemaError as exc:
@@ -307,9 +314,7 @@ def parse_assignments(
         key = key.strip()
         if not sep or not key:
             raise SchemaError(f"{flag} expects key=value, got {pair!r}")
-        if key not in types_:
-            known = ", ".join(sorted(types_)) or "none"
-            raise SchemaError(f"{flag} {_short(key)}: unknown {what}; known: {known}")
+        _check_known(key, types_, f"{flag} {_short(key)}: unknown {what}")
         if key in out:
             raise SchemaError(f"{flag} {key} is given twice")
         try:
@@ -317,6 +322,12 @@ def parse_assignments(
         except SchemaError as exc:
             raise SchemaError(f"{flag} {key}={_short(raw.strip())}: {exc}") from None
     return out
+
+
+def _check_known(key: str, types_: Mapping[str, Any], unknown: str) -> None:
+    """The one unknown-key check: ``unknown`` and the known keys when ``key`` is not one."""
+    if key not in types_:
+        raise SchemaError(f"{unknown}; known: {', '.join(sorted(types_)) or 'none'}")
 
 
 def _short(text: str, width: int = 60) -> str:

@@ -55,6 +55,7 @@ def _lock_free(lock: Path) -> bool:
         return True
 
 
+@pytest.mark.slow  # two suite processes
 def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     episodes = 200
     preset = tmp_path / "tiny.toml"
@@ -154,6 +155,7 @@ def _table_rows(out: Path) -> list[dict]:
     return sorted(rows, key=lambda r: (r["table"], r["row"], r["column"]))
 
 
+@pytest.mark.slow  # starts a Ray cluster
 def test_ray_backend_gives_the_same_table_as_local(tmp_path):
     ray = pytest.importorskip("ray")
     suite = parse_suite(TINY.format(episodes=3).replace("eval_states = 20", "eval_states = 10"))

@@ -73,6 +73,7 @@ def small_config(**kw):
     return default_config("point", **{**base, **kw})
 
 
+@pytest.mark.slow  # 5000 episodes
 def test_demonstration_count_follows_the_schedule():
     task = PointTask()
     demos = OnlineDemonstrations(task, Alternate())

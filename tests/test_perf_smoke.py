@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from benchmarks import perf
 
 
@@ -44,6 +46,7 @@ def test_run_perf_tiny_writes_table_and_files(tmp_path):
     assert "figure" in perf.format_table(fig["rows"])
 
 
+@pytest.mark.slow  # one suite per backend configuration and two memory children
 def test_suite_scaling_and_memory_tiny():
     su = perf.suite_scaling(cells=1, episodes=2, eval_states=2, configs=[("local", 1)])
     run = su["runs"]["local-1"]
@@ -67,6 +70,7 @@ def test_unknown_section_is_a_value_error():
         raise AssertionError("expected ValueError")
 
 
+@pytest.mark.slow  # trains on every robot
 def test_throughput_section_tiny():
     """The throughput section on tiny runs: every control step counted, the quick-mode budget
     row marked not measured, MountainCar's batch faster than gymnasium's envs."""

@@ -1,5 +1,6 @@
-"""The batched reward step (K roll-outs at once, for speed): the same numbers as the sequential one where the
-random-number order allows, the same distribution where it does not."""
+"""The batched reward step (K roll-outs at once, for speed): the same numbers as the
+sequential one where the random-number order allows, the same distribution where it does
+not."""
 
 from __future__ import annotations
 
