@@ -310,17 +310,31 @@ def make_config(values: dict[str, Any]) -> RPCLConfig:
     return RPCLConfig(**check_config_values(values))
 
 
-def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
+def parse_overrides(
+    pairs: list[str] | None,
+    extra_types: dict[str, Any] | None = None,
+    what: str = "hyper-parameter",
+) -> dict[str, Any]:
     """Parse ``--set key=value`` strings into typed hyper-parameters (:mod:`rpcl.schema`'s
     grammar: ``gammas=0.9,0.995``, ``stop=utility``, ``paper_literal=true``).
+
+    Parameters
+    ----------
+    pairs
+        The ``--set`` arguments.
+    extra_types
+        ``{name: type}`` of settings beside :class:`RPCLConfig`'s fields (a baseline's).
+    what
+        What the keys are, for messages.
 
     Raises
     ------
     ConfigError
         A malformed item, an unknown key, a value of the wrong type.
     """
+    types = {**config_types(switches=True), **(extra_types or {})}
     try:
-        values = parse_assignments(pairs, config_types(switches=True), "hyper-parameter")
+        values = parse_assignments(pairs, types, what)
     except SchemaError as exc:
         raise ConfigError(str(exc)) from None
     return expand_switches(values)

@@ -129,6 +129,23 @@ def test_train_is_handed_to_rpcl_train(run_cli, monkeypatch):
     assert rc == 0 and calls[-1].method == "bc"
 
 
+def test_set_as_the_help_writes_it(run_cli, tmp_path):
+    """The help's own examples train: JSON (``stop="utility"``), a bare word, a bare list."""
+    from rpcl.cli import SET_GRAMMAR
+
+    assert '"utility"' in SET_GRAMMAR and "(stop=utility)" in SET_GRAMMAR
+    assert "(gammas=0.9,0.995)" in SET_GRAMMAR
+    for i, stop in enumerate(['stop="utility"', "stop=utility"]):
+        out = tmp_path / f"run{i}"
+        rc, _, err = run_cli(
+            "train", "cartpole", "--demonstrator", "lqr", "--episodes", "2", "--out", out,
+            "--set", stop, "--set", "gammas=0.9,0.995",
+        )  # fmt: skip
+        assert rc == 0, err
+        config = json.loads((out / "config.json").read_text())["config"]
+        assert (config["stop"], config["gammas"]) == ("utility", [0.9, 0.995])
+
+
 def test_train_errors(run_cli, monkeypatch):
     def bad(args):
         raise ValueError("unknown method 'nope'")

@@ -34,7 +34,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from robots import RobotError, Task
-from rpcl.config import ConfigError, RPCLConfig, config_types, default_config, expand_switches
+from rpcl.config import ConfigError, RPCLConfig, default_config
+from rpcl.config import parse_overrides as parse_config_overrides
 from rpcl.demonstrations import (
     DemonstrationSet,
     load_demonstrations,
@@ -42,7 +43,7 @@ from rpcl.demonstrations import (
     training_initial_states,
 )
 from rpcl.evaluation import Policy
-from rpcl.schema import SchemaError, check_values, dataclass_types, parse_assignments
+from rpcl.schema import SchemaError, check_values, dataclass_types
 
 __all__ = [
     "BASELINES",
@@ -174,13 +175,8 @@ def parse_overrides(method: str, pairs: list[str] | None) -> dict[str, Any]:
         A malformed item, an unknown key (the message lists both kinds of names), a value
         of the wrong type.
     """
-    types = {**config_types(switches=True), **setting_types(method)}
     what = "hyper-parameter" if method not in BASELINES else f"hyper-parameter or {method} setting"
-    try:
-        values = parse_assignments(pairs, types, what)
-    except SchemaError as exc:
-        raise ConfigError(str(exc)) from None
-    return expand_switches(values)
+    return parse_config_overrides(pairs, setting_types(method), what)
 
 
 def _with_own_names(exc: ConfigError, method: str) -> ConfigError:
