@@ -12,9 +12,11 @@
                [--workers W] [--out DIR] [--address RAY_ADDRESS]
     rpcl bench check --against FILE [--results DIR | --out DIR]
 
-This is wiring: it resolves names through the registries (robots, demonstrators) and calls
-into the parts. ``train`` and ``bench`` are handed to ``rpcl.train.cli_train`` and
-``benchmarks.cli.cli_bench`` / ``cli_check``, imported only when used.
+This is wiring (with :mod:`rpcl.train` and ``benchmarks/``; ``.importlinter`` holds the
+rest of ``rpcl`` to being a library): it resolves names through the registries (robots,
+demonstrators) and calls into the parts. ``train`` and ``bench`` are handed to
+``rpcl.train.cli_train`` and ``benchmarks.cli.cli_bench`` / ``cli_check``, imported only
+when used.
 
 Exit codes (also in ``--help`` and the README): 0 success; 1 results regress (``bench
 check``) or cells failed (``bench``), or a failure that is not the input's (a failed write,
@@ -25,12 +27,12 @@ and ``ValueError``: arguments, names, values, files; one line on stderr); 130 in
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import sys
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -80,10 +82,16 @@ def _check_output_file(path: str | Path, what: str) -> Path:
     return path
 
 
-def _import_attr(module: str, attr: str, command: str) -> Callable[..., Any]:
-    """``module.attr``, or :class:`CommandUnavailableError` explaining what is missing."""
+@contextmanager
+def _importing(module: str, command: str) -> Iterator[None]:
+    """Around the import of ``module``, the part that implements ``command``: a part that
+    is not installed is a :class:`CommandUnavailableError` (exit code 1), not a traceback.
+
+    The imports themselves are written out where they are used (inside the command, so that
+    ``rpcl robots`` does not load the learner), which keeps them visible to import-linter.
+    """
     try:
-        mod = importlib.import_module(module)
+        yield
     except ModuleNotFoundError as exc:
         if exc.name is None or module == exc.name or module.startswith(exc.name + "."):
             raise CommandUnavailableError(
@@ -93,12 +101,8 @@ def _import_attr(module: str, attr: str, command: str) -> Callable[..., Any]:
         raise CommandUnavailableError(
             f"'{PROG} {command}' is not available: {module} needs the missing module {exc.name!r}"
         ) from exc
-    fn = getattr(mod, attr, None)
-    if not callable(fn):
-        raise CommandUnavailableError(
-            f"'{PROG} {command}' is not available: {module} has no {attr}()"
-        )
-    return fn
+    except ImportError as exc:  # the module is there, the function is not
+        raise CommandUnavailableError(f"'{PROG} {command}' is not available: {exc}") from exc
 
 
 def _exit_code(value: Any) -> int:
@@ -259,7 +263,8 @@ def resolve_policy(spec: str, task: Task, pairs: Sequence[str] | None) -> tuple[
     if not is_name and path.exists():
         if pairs:
             raise ValueError("--set applies to demonstrators, not to a checkpoint")
-        load_policy = _import_attr("rpcl.checkpoint", "load_policy", "eval --policy CHECKPOINT")
+        with _importing("rpcl.checkpoint", "eval --policy CHECKPOINT"):
+            from rpcl.checkpoint import load_policy
         policy = load_policy(path, task)
         return policy, str(getattr(policy, "name", None) or spec), {}
     if not is_name:
@@ -401,14 +406,20 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     """``rpcl train``: handed to ``rpcl.train.cli_train(args)`` (which types ``--set``)."""
     load_task(args.robot)  # unknown robots fail here, before the learner is imported
-    return _exit_code(_import_attr("rpcl.train", "cli_train", "train")(args))
+    with _importing("rpcl.train", "train"):
+        from rpcl.train import cli_train
+    return _exit_code(cli_train(args))
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """``rpcl bench`` / ``rpcl bench check``: handed to ``benchmarks.cli``."""
     if args.bench_command == "check":
-        return _exit_code(_import_attr("benchmarks.cli", "cli_check", "bench check")(args))
-    return _exit_code(_import_attr("benchmarks.cli", "cli_bench", "bench")(args))
+        with _importing("benchmarks.cli", "bench check"):
+            from benchmarks.cli import cli_check
+        return _exit_code(cli_check(args))
+    with _importing("benchmarks.cli", "bench"):
+        from benchmarks.cli import cli_bench
+    return _exit_code(cli_bench(args))
 
 
 # -- parser -------------------------------------------------------------------------------

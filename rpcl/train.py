@@ -1,8 +1,9 @@
 """``rpcl train``: one training run with progress, a learning curve, checkpoints and resume.
 
-This module is command-line wiring (with ``rpcl.cli`` and ``benchmarks/``, the one place
-that may import ``controllers``): it builds the demonstrator named on the command line and
-hands it to the learner as a demonstration source. The learner itself never imports it.
+This module is wiring (with ``rpcl.cli`` and ``benchmarks/``, the one place that may import
+``controllers``; ``.importlinter`` holds the rest of ``rpcl`` to it): it builds the
+demonstrator named on the command line and hands it to the learner as a demonstration
+source. The learner itself never imports it.
 """
 
 from __future__ import annotations

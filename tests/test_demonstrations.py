@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -138,12 +136,3 @@ def test_cli_record(run_cli, tmp_path):
     # The file's metadata is plain JSON (no pickles).
     with np.load(out, allow_pickle=False) as z:
         assert json.loads(str(z["metadata"]))["demonstrator"] == "lqr"
-
-
-def test_the_module_does_not_import_controllers():
-    """docs/architecture.md: the learning code in rpcl/ never imports controllers/."""
-    code = (
-        "import sys, rpcl.demonstrations; "
-        "sys.exit(any(m == 'controllers' or m.startswith('controllers.') for m in sys.modules))"
-    )
-    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
