@@ -9,6 +9,7 @@ task's ``copy_spacing`` so that they never touch each other.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar
@@ -28,6 +29,27 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with the parser's message
         raise RobotError(f"malformed MJCF {path}: {exc}") from exc
+
+
+def load_scene(scene: Path, model: str | Path, include_name: str = "model.xml") -> mujoco.MjSpec:
+    """Parse a scene file that includes the robot's file by name (MuJoCo Menagerie's
+    ``scene.xml``), with the robot read from ``model`` (another file than the shipped one
+    where a task is built with ``model_path=...``).
+
+    Raises
+    ------
+    RobotError
+        ``model`` is missing, or the scene with it does not parse.
+    """
+    model = Path(model)
+    if not model.is_file():
+        raise RobotError(f"MJCF file not found: {model}")
+    try:
+        return mujoco.MjSpec.from_string(
+            Path(scene).read_text(), include={include_name: model.read_bytes()}
+        )
+    except Exception as exc:  # MuJoCo raises ValueError with the parser's message
+        raise RobotError(f"malformed MJCF {model} (in {Path(scene).name}): {exc}") from exc
 
 
 def compile_spec(spec: mujoco.MjSpec, origin: str) -> mujoco.MjModel:
@@ -70,7 +92,74 @@ def replicate(spec: mujoco.MjSpec, copies: int, spacing: tuple[float, float, flo
     return result
 
 
-_REPLICAS: dict[tuple[type, str, int], mujoco.MjModel] = {}
+def replicate_on_one_floor(
+    scene: mujoco.MjSpec,
+    robot: mujoco.MjSpec,
+    copies: int,
+    spacing: tuple[float, float, float],
+    prefix: str = "copy_",
+) -> mujoco.MjSpec:
+    """``copies`` robots over one floor: the ``scene``'s own robot and ``copies - 1`` copies
+    of the floorless ``robot``, copy ``i`` offset by ``i * spacing``.
+
+    One floor, not one per copy: a MuJoCo plane is infinite for collision, so ``B`` floors
+    would give every foot ``B`` contacts, multiplying the ground reaction and the solver's
+    work. The copies are attached to the scene rather than floors deleted from a replicated
+    spec: ``MjSpec.delete`` costs time linear in the spec's size (half an hour for 999
+    floors of 1000 walkers).
+
+    Parameters
+    ----------
+    scene
+        The world with one robot, its floor, options and defaults (edited in place).
+    robot
+        The robot alone, as it is to be copied.
+    copies
+        Robots in the result, at least one.
+    spacing
+        Offset between neighbouring copies (m).
+    prefix
+        Prefix of the attached copies' element names.
+
+    Returns
+    -------
+    mujoco.MjSpec
+        ``scene``, holding the copies in order: copy ``i`` owns the ``i``-th block of
+        ``qpos``.
+    """
+    if copies > 1:
+        scene.copy_during_attach = True
+        scene.attach(
+            replicate(robot, copies - 1, spacing),
+            prefix=prefix,
+            frame=scene.worldbody.add_frame(pos=list(spacing)),
+        )
+    return scene
+
+
+_COMPILED: dict[tuple[Any, ...], mujoco.MjModel] = {}
+
+
+def compiled_once(
+    key: tuple[Any, ...], build: Callable[[], mujoco.MjSpec], origin: str
+) -> mujoco.MjModel:
+    """The model of spec ``build()``, compiled once per process and ``key``.
+
+    Compiling 1000 copies of a robot takes ~0.3 s (the drone's 2 s): every batch simulator
+    of the same task, model file and size shares one compiled model.
+
+    Parameters
+    ----------
+    key
+        What identifies the model: e.g. ``(task class, model file, batch size)``.
+    build
+        Makes the spec (called only on the first request of ``key``).
+    origin
+        Where the spec comes from, for the message of a spec that does not compile.
+    """
+    if key not in _COMPILED:
+        _COMPILED[key] = compile_spec(build(), origin)
+    return _COMPILED[key]
 
 
 class MujocoSimulator(Simulator):
@@ -167,13 +256,22 @@ class MujocoTask(Task):
     def make_simulator(self, batch_size: int) -> MujocoSimulator:
         if batch_size == 1:
             return MujocoSimulator(self.model, self.model, 1)
-        key = (type(self), str(self.model_path), batch_size)
-        if key not in _REPLICAS:  # compiling 1000 copies takes ~0.3 s: do it once per process
-            spec = replicate(self.load_spec(), batch_size, self.copy_spacing)
-            _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
-        sim = MujocoSimulator(_REPLICAS[key], self.model, batch_size)
+        sim = MujocoSimulator(self.batch_model(batch_size), self.model, batch_size)
         sim.offset[:] = self.copy_offsets(batch_size)
         return sim
+
+    def batch_model(self, batch_size: int) -> mujoco.MjModel:
+        """The compiled model of :meth:`batch_spec` (:func:`compiled_once`)."""
+        return compiled_once(
+            (type(self), str(self.model_path), batch_size),
+            lambda: self.batch_spec(batch_size),
+            f"{self.model_path} x{batch_size}",
+        )
+
+    def batch_spec(self, batch_size: int) -> mujoco.MjSpec:
+        """``batch_size`` copies of the robot in one spec (:func:`replicate`); a robot on a
+        floor overrides it with :func:`replicate_on_one_floor`."""
+        return replicate(self.load_spec(), batch_size, self.copy_spacing)
 
     def copy_offsets(self, batch_size: int) -> np.ndarray:
         """Per-copy offset added to ``qpos`` (non-zero for free joints of spaced copies)."""

@@ -14,7 +14,9 @@ from robots.cartpole.task import CartPole
 # paired through them). A deliberate change of seed, sampler or hash updates these values.
 PINNED_HASHES = {
     "cartpole": "4edc4d56e39f1dfb",
+    "crazyflie": "ddd9ed29a0536084",
     "mountaincar": "57a17a401e565d8a",
+    "walker": "8805568e1c91d4f5",
 }
 
 

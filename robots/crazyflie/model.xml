@@ -1,11 +1,10 @@
 <!--
-  Crazyflie 2.x-class quadrotor on a floor. Sources of every number: README.md beside this file.
-  This file is the only place these constants live: MuJoCo simulates it, Pinocchio reads it, and
-  the controllers take mass and inertia from Pinocchio and rotor geometry from the actuators.
+  Crazyflie 2.x-class quadrotor, the robot alone (the floor is in scene.xml, which includes this
+  file). Sources of every number: README.md beside this file. This file is the only place these
+  constants live: MuJoCo simulates it (inside scene.xml), Pinocchio reads it, and the
+  controllers take mass and inertia from Pinocchio and rotor geometry from the actuators.
 
-  Frames: world z up, body x forward; the body origin is the centre of mass. The floor is placed
-  so that the feet touch it when the body origin is at z = 0: a drone standing on the floor has
-  state position (x, y, 0), as the paper's start (-1.2, 0.2, 0) m.
+  Frames: world z up, body x forward; the body origin is the centre of mass.
 -->
 <mujoco model="crazyflie">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -20,9 +19,6 @@
     </default>
   </default>
   <worldbody>
-    <!-- Foot bottoms are 0.015 m below the centre of mass (0.013 + foot radius 0.002). -->
-    <geom name="floor" type="plane" pos="0 0 -0.015" size="4 4 0.1" contype="1" conaffinity="1"
-          rgba="0.6 0.6 0.6 1"/>
     <body name="cf2" pos="0 0 0">
       <freejoint name="root"/>
       <!-- Mass and principal inertia: Bitcraze datasheet, Landry 2015 (MIT) system identification. -->

@@ -36,10 +36,14 @@ import numpy as np
 
 from robots.base import ActionSpec, RobotError, StepResult
 from robots.crazyflie.attitude import attitude_thrusts, quat_to_rot
-from robots.mujoco_task import MujocoSimulator, MujocoTask, compile_spec, replicate
-
-# Replicated models, compiled once per process and batch size (as MujocoTask does).
-_REPLICAS: dict[tuple[str, int], mujoco.MjModel] = {}
+from robots.mujoco_task import (
+    MujocoSimulator,
+    MujocoTask,
+    compile_spec,
+    load_scene,
+    load_spec,
+    replicate_on_one_floor,
+)
 
 # The paper's seven discrete actions as unit velocity directions (world frame).
 DISCRETE_DIRECTIONS = np.array(
@@ -183,7 +187,8 @@ class Crazyflie(MujocoTask):
     name = "crazyflie"
     env_name = "Crazyflie"
     description = "Crazyflie 2.x quadrotor: take off and land inside a 0.25 m circle at the origin"
-    model_path = Path(__file__).with_name("model.xml")
+    model_path = Path(__file__).with_name("model.xml")  # the drone alone (Pinocchio reads it)
+    scene_path = Path(__file__).with_name("scene.xml")  # model.xml over the floor: simulated
     frame_skip = 10  # 10 x 2 ms = 20 ms control period (50 Hz); see README.md
     required_joints = ("root",)
     required_actuators = ("m1", "m2", "m3", "m4")
@@ -253,42 +258,28 @@ class Crazyflie(MujocoTask):
         offset[:, :3] = np.arange(batch_size)[:, None] * np.asarray(self.copy_spacing)
         return offset
 
-    def replica_spec(self, batch_size: int) -> mujoco.MjSpec:
-        """``batch_size`` drones over a single floor, rotors driven as body forces.
+    def load_spec(self) -> mujoco.MjSpec:
+        """The simulated world: ``scene.xml`` with the task's ``model_path`` as its drone."""
+        return load_scene(self.scene_path, self.model_path)
 
-        One floor, not one per copy: planes are infinite for collision, so ``B`` coincident
-        floors would give every foot ``B`` contacts, multiplying the ground reaction and the
-        solver's work. No actuators: see :class:`CrazyflieSimulator` (the ``O(B²)`` site
-        transmission); their wrench is applied by :meth:`CrazyflieSimulator.apply_thrust`.
+    def batch_spec(self, batch_size: int) -> mujoco.MjSpec:
+        """``batch_size`` drones over the scene's one floor (:func:`replicate_on_one_floor`),
+        rotors driven as body forces.
+
+        No actuators: see :class:`CrazyflieSimulator` (the ``O(B²)`` site transmission);
+        their wrench is applied by :meth:`CrazyflieSimulator.apply_thrust`.
         """
-        robot = self.load_spec()  # the drone alone: no floor, no actuators
-        for actuator in list(robot.actuators):
-            robot.delete(actuator)
-        robot.delete(robot.geom("floor"))
-        world = self.load_spec()  # the floor, options and defaults, without the drone
-        for actuator in list(world.actuators):
-            world.delete(actuator)
-        world.delete(world.body("cf2"))
-        # Deleting B - 1 floors from a replicated spec is quadratic (10 s at B = 300); this
-        # attaches the floor-less copies to the one floor instead (2 s at B = 1000).
-        world.copy_during_attach = True
-        world.attach(
-            replicate(robot, batch_size, self.copy_spacing),
-            prefix="batch_",
-            frame=world.worldbody.add_frame(),
-        )
-        return world
+        scene, drone = self.load_spec(), load_spec(self.model_path)
+        for spec in (scene, drone):
+            for actuator in list(spec.actuators):
+                spec.delete(actuator)
+        return replicate_on_one_floor(scene, drone, batch_size, self.copy_spacing, "batch_")
 
     def make_simulator(self, batch_size: int) -> CrazyflieSimulator:
         if batch_size == 1:
             model, single = self.model, self.model
         else:
-            key = (str(self.model_path), batch_size)
-            if key not in _REPLICAS:
-                spec = self.replica_spec(batch_size)
-                _REPLICAS[key] = compile_spec(spec, f"{self.model_path} x{batch_size}")
-            model = _REPLICAS[key]
-            single = self._model_without_rotors
+            model, single = self.batch_model(batch_size), self._model_without_rotors
         sim = CrazyflieSimulator(model, single, batch_size, self.takeoff_height, self.model)
         sim.offset[:] = self.copy_offsets(batch_size)
         # Copy i's free-joint reference position must be exactly its offset, else states of

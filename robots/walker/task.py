@@ -9,7 +9,7 @@ in code with MuJoCo's model-editing API (:meth:`Walker.load_spec`), are visual o
 * the two textures (a 800x800 cube-map skybox and a 300x300 floor checker, 11.8 MB of texture
   memory together) are removed and the floor material keeps its colour: a batch of 1000
   copies would otherwise hold 11.8 GB of textures;
-* in a batch (:meth:`Walker.make_simulator`) only the first copy keeps its floor. A MuJoCo
+* in a batch (:meth:`Walker.batch_spec`) only the first copy keeps its floor. A MuJoCo
   plane is infinite for collision, so ``B`` floors at ``z = 0`` would give every foot ``B``
   coincident contacts and change the contact dynamics with ``B``.
 
@@ -32,14 +32,7 @@ import mujoco
 import numpy as np
 
 from robots.base import ActionSpec, RobotError, StepResult
-from robots.mujoco_task import (
-    _REPLICAS,
-    MujocoSimulator,
-    MujocoTask,
-    compile_spec,
-    load_spec,
-    replicate,
-)
+from robots.mujoco_task import MujocoSimulator, MujocoTask, load_spec, replicate_on_one_floor
 
 
 def dm_control_walker_xml() -> Path:
@@ -156,36 +149,15 @@ class Walker(MujocoTask):
         """Height of the torso frame at ``rootz = 0`` (1.3 m in walker.xml)."""
         return float(self.model.body("torso").pos[2])
 
-    def make_simulator(self, batch_size: int) -> MujocoSimulator:
-        """``batch_size`` copies in one model, sharing the first copy's floor."""
-        if batch_size == 1:
-            return MujocoSimulator(self.model, self.model, 1)
-        key = (type(self), str(self.model_path), batch_size)
-        if key not in _REPLICAS:
-            _REPLICAS[key] = compile_spec(
-                self.batch_spec(batch_size), f"{self.model_path} x{batch_size}"
-            )
-        sim = MujocoSimulator(_REPLICAS[key], self.model, batch_size)
-        sim.offset[:] = self.copy_offsets(batch_size)
-        return sim
-
     def batch_spec(self, batch_size: int) -> mujoco.MjSpec:
-        """``batch_size`` floorless copies of the robot attached to a world with one floor.
-
-        The floor is removed before replication rather than after: ``MjSpec.delete`` costs
-        time linear in the spec's size, so deleting 999 floors from a 1000-copy spec takes
-        half an hour.
-        """
+        """``batch_size`` walkers sharing the first one's floor (:func:`replicate_on_one_floor`):
+        walker.xml is dm-control's file, robot and floor in one, so the copies drop its floor
+        geom."""
         robot = self.load_spec()
         robot.delete(robot.geom("floor"))
-        world = self.load_spec()
-        world.delete(world.body("torso"))
-        world.attach(
-            replicate(robot, batch_size, self.copy_spacing),
-            prefix="robots_",
-            frame=world.worldbody.add_frame(),
+        return replicate_on_one_floor(
+            self.load_spec(), robot, batch_size, self.copy_spacing, prefix="robots_"
         )
-        return world
 
     def pinocchio_model(self) -> Any:
         """Pinocchio's model of the unedited walker.xml: :meth:`load_spec` edits visuals only."""
