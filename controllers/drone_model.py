@@ -158,8 +158,10 @@ def error_state(state: np.ndarray, reference: np.ndarray) -> np.ndarray:
     body frame (Pinocchio's convention), hence ``v_body = Rᵀ v_world``.
     """
     from robots.crazyflie.attitude import quat_to_rot
+    from robots.crazyflie.task import ANGULAR_VELOCITY, POSITION, QUATERNION, VELOCITY
 
-    R = quat_to_rot(state[:, 3:7])
+    R = quat_to_rot(state[:, QUATERNION])
     theta = np.array([pin.log3(r) for r in R])
-    v_body = np.einsum("bji,bj->bi", R, state[:, 7:10])
-    return np.concatenate([state[:, :3] - reference, theta, v_body, state[:, 10:13]], axis=1)
+    v_body = np.einsum("bji,bj->bi", R, state[:, VELOCITY])
+    omega = state[:, ANGULAR_VELOCITY]
+    return np.concatenate([state[:, POSITION] - reference, theta, v_body, omega], axis=1)

@@ -23,6 +23,7 @@ import numpy as np
 from controllers.drone_model import DroneModel, error_state
 from controllers.mpc import CondensedQP, RecedingHorizon
 from robots import Task
+from robots.crazyflie.task import POSITION, VELOCITY, X, Y
 
 # Phases of the flight plan.
 CLIMB, CRUISE, DESCEND = 0, 1, 2
@@ -75,7 +76,7 @@ class DroneMPC(RecedingHorizon):
         self.descent_target = descent_target  # below the floor (z = 0): touchdown is certain
         self.goal = np.asarray(getattr(task, "goal", (0.0, 0.0, 0.0)), dtype=np.float64)
         self._build_qp()
-        self.reset(np.zeros((0, 6)), np.zeros((0, 13)))
+        self.reset(np.zeros((0, task.observation_dim)), np.zeros((0, task.state_dim)))
 
     # -- the QP ----------------------------------------------------------------------------
     def _build_qp(self) -> None:
@@ -104,12 +105,12 @@ class DroneMPC(RecedingHorizon):
     def reset(self, observation: np.ndarray, state: np.ndarray) -> None:
         B = len(state)
         self._phase = np.full(B, CLIMB)
-        self._start_xy = np.array(state[:, :2], dtype=np.float64) if B else np.zeros((0, 2))
+        self._start_xy = np.array(state[:, [X, Y]], dtype=np.float64) if B else np.zeros((0, 2))
         self.reset_plans(state, self.model.hover_thrust)
 
     def reference(self, state: np.ndarray) -> np.ndarray:
         """Carrot set-points ``(B, 3)`` along the flight plan; advances the phases."""
-        pos, vel = state[:, :3], state[:, 7:10]
+        pos, vel = state[:, POSITION], state[:, VELOCITY]
         d_goal = np.hypot(*(pos[:, :2] - self.goal[:2]).T)
         speed = np.linalg.norm(vel, axis=1)
         at_height = pos[:, 2] >= self.goal[2] + self.cruise_height - 0.05

@@ -18,8 +18,9 @@ What comes from the model (walker.xml through Pinocchio, never typed in):
 * the foot heights, ankle positions and centre of mass the state machine and the balance
   feedback read (Pinocchio kinematics, foot capsule geometry from the MJCF);
 * joint-limit-bounded target ranges and actuator limits (MJCF joint ranges, gears);
-* all targets, gains and feedback coefficients: optimised by CMA-ES (:mod:`controllers.
-  walker_cmaes`) on batched MuJoCo rollouts of the same model from training initial states
+* all targets, gains and feedback coefficients: optimised by CMA-ES (the ``cma`` package,
+  N. Hansen's reference implementation, in the unit box of :func:`to_unit`) on batched
+  MuJoCo rollouts of the same model from training initial states
   (never the evaluation set), for a target speed, survival and low effort. The published
   SIMBICON walking parameters (Yin et al. 2007, Table 1) give the starting point.
 
@@ -40,10 +41,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cma
 import numpy as np
 
 from controllers.base import Demonstrator
-from controllers.walker_cmaes import CMAES
 from robots import RobotError, Task
 
 ARTIFACT = Path(__file__).with_name("artifacts") / "walker_gait.json"
@@ -51,9 +52,7 @@ ARTIFACT_VERSION = 1
 # Bump when the controller's equations change: a cached parameter set is then stale.
 CONTROLLER_VERSION = 1
 
-RIGHT, LEFT = 0, 1
-LEGS = np.array([[3, 4, 5], [6, 7, 8]])  # qpos indices of (hip, knee, ankle) per leg
-NQ = 9
+RIGHT, LEFT = 0, 1  # rows of Walker.legs, the (hip, knee, ankle) qpos indices per leg
 
 
 @dataclass(frozen=True)
@@ -163,11 +162,13 @@ class WalkerModel:
         axis = rot.reshape(3, 3)[:, 2] * mj.geom_size[g, 1]
         self.foot_points = np.stack([mj.geom_pos[g] + axis, mj.geom_pos[g] - axis])
         self.foot_radius = float(mj.geom_size[g, 0])
+        self.nq = self.model.nq
+        self.upper = np.triu(np.ones((self.nq, self.nq), dtype=bool))  # on and above diagonal
 
     def evaluate(self, state: np.ndarray, stance: np.ndarray) -> dict[str, np.ndarray]:
         """Per row: foot heights ``(B, 2)``, ankle x ``(B, 2)``, CoM x and x-velocity ``(B,)``,
         and the static feed-forward torques ``(B, 9)`` with leg ``stance[i]`` as the base."""
-        pin, model, data = self.pin, self.model, self.data
+        pin, model, data, NQ = self.pin, self.model, self.data, self.nq
         n = len(state)
         foot_z, ankle_x = np.empty((n, 2)), np.empty((n, 2))
         com_x, com_vx = np.empty(n), np.empty(n)
@@ -199,7 +200,7 @@ class WalkerModel:
         ff = np.empty((n, NQ))
         for i in range(n):
             ff[i] = gravity[i] - jacobian[i].T @ wrench[i, :, 0]
-        mass = np.where(_UPPER, crba, np.swapaxes(crba, 1, 2)) + 0.0
+        mass = np.where(self.upper, crba, np.swapaxes(crba, 1, 2)) + 0.0
         return {
             "foot_z": foot_z,
             "ankle_x": ankle_x,
@@ -208,9 +209,6 @@ class WalkerModel:
             "ff": ff,
             "M": mass,
         }
-
-
-_UPPER = np.triu(np.ones((NQ, NQ), dtype=bool))  # on and above the diagonal
 
 
 def torso_inertia(model: Any) -> float:
@@ -245,6 +243,7 @@ class Simbicon:
         self.ctrl_low, self.ctrl_high = mj.actuator_ctrlrange.T.copy()
         self.dt = float(task.control_period)
         self.torso_inertia = torso_inertia(self.kin.model)
+        self.legs, self.pitch, self.nq = task.legs, task.pitch, mj.nq  # type: ignore[attr-defined]
 
     def reset(self, state: np.ndarray) -> None:
         """Start every row in state 0 on the left foot (the right leg swings first)."""
@@ -263,6 +262,7 @@ class Simbicon:
         """Advance the state machine by one control period; controls ``(B, 6)`` in [-1, 1]."""
         n = len(state)
         rows = np.arange(n)
+        NQ = self.nq
         q, v = state[:, :NQ], state[:, NQ:]
         swing = 1 - self.stance
         kin = self.kin.evaluate(state, self.stance)
@@ -285,9 +285,9 @@ class Simbicon:
         def by_state(name: str) -> np.ndarray:
             return np.where(s1, self.p(f"{name}_1"), self.p(f"{name}_0"))
 
-        sw_j, st_j = LEGS[swing], LEGS[self.stance]  # (B, 3) joint indices
+        sw_j, st_j = self.legs[swing], self.legs[self.stance]  # (B, 3) joint indices
         tau = np.zeros((n, NQ))
-        pitch, pitch_rate = q[:, 2], v[:, 2]
+        pitch, pitch_rate = q[:, self.pitch], v[:, self.pitch]
 
         def acc(group: str, zeta: str, error: np.ndarray, rate: np.ndarray) -> np.ndarray:
             """PD law as a desired acceleration: natural frequency and damping ratio."""
@@ -413,12 +413,12 @@ def rollout(
         score += np.where(alive, result.score, 0.0)
         effort += np.where(alive, np.sum(action**2, axis=1), 0.0)
         alive_steps += alive
-        x_end = np.where(alive, sim.qpos[:, 1], x_end)
+        x_end = np.where(alive, sim.qpos[:, task.x], x_end)
         alive &= ~result.failed
     shape = (n_p, n_s)
     return {
         "alive_steps": alive_steps.reshape(shape),
-        "distance": (x_end - init[:, 1]).reshape(shape),
+        "distance": (x_end - init[:, task.x]).reshape(shape),
         "effort": (effort / np.maximum(alive_steps, 1)).reshape(shape),
         "score": score.reshape(shape),
     }
@@ -460,17 +460,25 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
     history = []
     for stage, (n_states, generations, sigma) in enumerate(settings["stages"]):
         states = task.sample_initial_states(rng, n_states)
-        es = CMAES(to_unit(task, best), sigma, settings["population"], seed=settings["seed"])
+        es = cma.CMAEvolutionStrategy(
+            to_unit(task, best),
+            sigma,
+            {
+                "popsize": settings["population"],
+                "bounds": [0.0, 1.0],  # the unit box: every parameter stays inside its range
+                "seed": settings["seed"] + 1,  # cma draws a seed from the clock for 0
+                "verbose": -9,
+            },
+        )
+        es.inject([to_unit(task, best)])  # evaluate the starting point too
         best_cost = np.inf
         candidates = [best]
         for gen in range(generations):
-            unit = es.ask()
-            if gen == 0:
-                unit[0] = es.mean  # evaluate the starting point too
+            unit = np.array(es.ask())
             values = from_unit(task, unit)
             metrics = rollout(task, values, states, settings["horizon_steps"])
             cost = gait_cost(task, metrics, settings)
-            es.tell(unit, cost)
+            es.tell(list(unit), cost.tolist())
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost, stage_best = float(cost[i]), values[i]
@@ -483,7 +491,8 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
                 f"alive {alive:.2f}  speed {speed:.2f} m/s  sigma {es.sigma:.3f}  "
                 f"{time.perf_counter() - start:.0f} s"
             )
-        candidates = [stage_best, from_unit(task, es.mean)]
+        # The mean of the search distribution, mapped into the box (cma's phenotype).
+        candidates = [stage_best, from_unit(task, np.asarray(es.result.xfavorite))]
         # Keep whichever of the stage's best and the final mean does better on fresh states.
         check = task.sample_initial_states(rng, settings["validation_states"])
         metrics = rollout(task, np.array(candidates), check, settings["horizon_steps"])
@@ -499,6 +508,7 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
         "validation_cost": float(cost.min()),
         "cost_history": [round(c, 4) for c in history],
         "optimisation_seconds": round(time.perf_counter() - start, 1),
+        "optimiser": f"cma {cma.__version__}",
     }
 
 

@@ -35,10 +35,8 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import Demonstrator
-from controllers.walker_gait import ARTIFACT, LEGS, NQ, Simbicon, load_artifact
+from controllers.walker_gait import ARTIFACT, Simbicon, load_artifact
 from robots import Task
-
-NX = NQ + 6 + 3  # q̈, τ, λ
 
 
 class WalkerWBC(Demonstrator):
@@ -82,6 +80,11 @@ class WalkerWBC(Demonstrator):
         self.tau_low = self.gear * mj.actuator_ctrlrange[:, 0]
         self.tau_high = self.gear * mj.actuator_ctrlrange[:, 1]
         self.damping = np.array(mj.dof_damping, dtype=np.float64)
+        # The decision vector is (q̈, τ, λ): nq accelerations, one torque per actuator, the
+        # planar contact wrench. Each actuator drives one joint (its transmission's joint).
+        self.nq, self.nu = mj.nq, mj.nu
+        self.nx = self.nq + self.nu + 3
+        self.actuator_of = {int(mj.jnt_qposadr[mj.actuator_trnid[a, 0]]): a for a in range(mj.nu)}
         foot = mj.geom("right_foot").id
         self.mu = float(mj.geom_friction[foot, 0])
         self.foot_half = float(mj.geom_size[foot, 1])  # capsule half-length (m)
@@ -101,6 +104,7 @@ class WalkerWBC(Demonstrator):
     def _build(self) -> None:
         # Constraint rows: 9 dynamics, 3 contact (equalities), then fz >= 0, 2 friction,
         # 2 centre of pressure. Sparsity of the dense pattern (the data change every solve).
+        NQ, NX = self.nq, self.nx
         self._n_con = NQ + 3 + 5
         h_sp = ca.Sparsity.dense(NX, NX)
         a_sp = ca.Sparsity.dense(self._n_con, NX)
@@ -108,8 +112,9 @@ class WalkerWBC(Demonstrator):
         if self.solver_name == "qpoases":
             opts.update(printLevel="none", sparse=False)
         self._qp = ca.conic("walker_wbc", self.solver_name, {"h": h_sp, "a": a_sp}, opts)
-        self._S = np.zeros((NQ, 6))
-        self._S[3:, :] = np.eye(6)
+        self._S = np.zeros((NQ, self.nu))  # generalised force per unit of each torque
+        for joint, a in self.actuator_of.items():
+            self._S[joint, a] = 1.0
 
     def reset(self, observation: np.ndarray, state: np.ndarray) -> None:
         state = np.atleast_2d(state)
@@ -139,6 +144,7 @@ class WalkerWBC(Demonstrator):
 
     def _solve(self, x: np.ndarray, targets: dict[str, np.ndarray], i: int) -> np.ndarray | None:
         pin, model, data = self.pin, self.model, self.data
+        NQ, NX, NU = self.nq, self.nx, self.nu
         q, v = x[:NQ], x[NQ:]
         stance = int(targets["stance"][i])
         frame = self.gait.kin.foot_frames[stance]
@@ -155,10 +161,11 @@ class WalkerWBC(Demonstrator):
         foot = data.oMf[frame]
         height = float(foot.translation[2])  # frame origin above the floor (z = 0)
         # Desired accelerations: which joints, what value, what weight.
-        sw, st = LEGS[1 - stance], LEGS[stance]
+        legs = self.gait.legs
+        sw, st = legs[1 - stance], legs[stance]
         acc_pitch = float(targets["torso"][i])
         desired = {
-            2: (acc_pitch, self.pitch_weight),
+            self.gait.pitch: (acc_pitch, self.pitch_weight),
             int(sw[0]): (float(targets["swing"][i, 0]) + acc_pitch, self.swing_hip_weight),
             int(sw[1]): (float(targets["swing"][i, 1]), 1.0),
             int(sw[2]): (float(targets["swing"][i, 2]), 0.3),
@@ -170,24 +177,24 @@ class WalkerWBC(Demonstrator):
         for j, (a, w) in desired.items():
             H[j, j] += w
             g[j] -= w * a
-        H[NQ : NQ + 6, NQ : NQ + 6] += self.torque_weight * np.diag(1.0 / self.gear**2)
-        k = NQ + int(st[2]) - 3  # the stance ankle's torque: SIMBICON leaves it passive
-        H[k, k] += self.stance_ankle_torque_weight / self.gear[int(st[2]) - 3] ** 2
-        H[NQ + 6 :, NQ + 6 :] += 1e-8 * np.eye(3)
+        H[NQ : NQ + NU, NQ : NQ + NU] += self.torque_weight * np.diag(1.0 / self.gear**2)
+        ankle = self.actuator_of[int(st[2])]  # the stance ankle's torque: SIMBICON leaves it
+        H[NQ + ankle, NQ + ankle] += self.stance_ankle_torque_weight / self.gear[ankle] ** 2
+        H[NQ + NU :, NQ + NU :] += 1e-8 * np.eye(3)
         H[:NQ, :NQ] += 1e-6 * np.eye(NQ)
         A = np.zeros((self._n_con, NX))
         lb = np.zeros(self._n_con)
         ub = np.zeros(self._n_con)
         # Dynamics: M q̈ − S τ − Jᵀ λ = −h.
         A[:NQ, :NQ] = M
-        A[:NQ, NQ : NQ + 6] = -self._S
-        A[:NQ, NQ + 6 :] = -J.T
+        A[:NQ, NQ : NQ + NU] = -self._S
+        A[:NQ, NQ + NU :] = -J.T
         lb[:NQ] = ub[:NQ] = -h
         # Contact: J q̈ = −J̇ v.
         A[NQ : NQ + 3, :NQ] = J
         lb[NQ : NQ + 3] = ub[NQ : NQ + 3] = -jdot_v
         r = NQ + 3
-        fx, fz, my = NQ + 6, NQ + 7, NQ + 8
+        fx, fz, my = NQ + NU, NQ + NU + 1, NQ + NU + 2
         A[r, fz] = 1.0
         lb[r], ub[r] = 0.0, np.inf  # fz >= 0
         A[r + 1, [fx, fz]] = (1.0, self.mu)  # fx + mu fz >= 0
@@ -202,7 +209,7 @@ class WalkerWBC(Demonstrator):
         lb[r + 3 : r + 5], ub[r + 3 : r + 5] = 0.0, np.inf
         lbx = np.full(NX, -np.inf)
         ubx = np.full(NX, np.inf)
-        lbx[NQ : NQ + 6], ubx[NQ : NQ + 6] = self.tau_low, self.tau_high
+        lbx[NQ : NQ + NU], ubx[NQ : NQ + NU] = self.tau_low, self.tau_high
         start = time.perf_counter()
         try:
             sol = self._qp(h=H, g=g, a=A, lba=lb, uba=ub, lbx=lbx, ubx=ubx)
@@ -217,7 +224,7 @@ class WalkerWBC(Demonstrator):
             self.failures += 1
             return None
         self.last_qp = {"x": z, "a": A, "lba": lb, "uba": ub}  # for inspection and tests
-        return z[NQ : NQ + 6]
+        return z[NQ : NQ + NU]
 
     def params(self) -> dict[str, Any]:
         return {

@@ -137,6 +137,28 @@ def replicate_on_one_floor(
     return scene
 
 
+def joint_addresses(model: mujoco.MjModel, joint: str) -> tuple[slice, slice]:
+    """Where joint ``joint`` lives: its slice of ``qpos`` and of ``qvel`` (MuJoCo's
+    ``jnt_qposadr`` and ``jnt_dofadr``, by name). A task's state is ``(qpos, qvel)``: the
+    joint's velocities are there at ``nq`` plus the ``qvel`` slice.
+
+    Raises
+    ------
+    RobotError
+        The model has no joint of that name.
+    """
+    try:
+        j = model.joint(joint).id
+    except KeyError:
+        raise RobotError(f"the model has no joint {joint!r}") from None
+    width = {
+        int(mujoco.mjtJoint.mjJNT_FREE): (7, 6),
+        int(mujoco.mjtJoint.mjJNT_BALL): (4, 3),
+    }.get(int(model.jnt_type[j]), (1, 1))
+    q, v = int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
+    return slice(q, q + width[0]), slice(v, v + width[1])
+
+
 _COMPILED: dict[tuple[Any, ...], mujoco.MjModel] = {}
 
 

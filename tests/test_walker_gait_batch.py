@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.walker_gait import NQ, WalkerModel
+from controllers.walker_gait import WalkerModel
 from robots import load_task
 
 
@@ -15,13 +15,14 @@ def test_batched_evaluate_equals_the_per_row_formulas():
     kin = WalkerModel(task)
     rng = np.random.default_rng(0)
     states = task.sample_initial_states(rng, 40)
-    states[:, 3:NQ] += rng.uniform(-0.6, 0.6, (40, NQ - 3))  # poses away from standing
+    legs = task.legs.ravel()
+    states[:, legs] += rng.uniform(-0.6, 0.6, (40, legs.size))  # poses away from standing
     stance = rng.integers(0, 2, 40)
     batch = kin.evaluate(states, stance)
     pin, model, data = kin.pin, kin.model, kin.data
     frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     for i, (row, leg) in enumerate(zip(states, stance, strict=True)):
-        q = row[:NQ]
+        q = row[: task.model.nq]
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         g = pin.computeGeneralizedGravity(model, data, q)

@@ -7,7 +7,7 @@ import pytest
 
 from controllers import load_demonstrator
 from controllers.walker_gait import WalkerGait
-from controllers.walker_wbc import NQ, WalkerWBC
+from controllers.walker_wbc import WalkerWBC
 from robots import load_task
 from rpcl.evaluation import rollout
 
@@ -30,6 +30,7 @@ def test_wbc_walks_from_fixed_states(walker) -> None:
 def test_qp_solution_is_physical(walker) -> None:
     """The QP's torques, accelerations and contact wrench obey the model it was given."""
     wbc = WalkerWBC(walker)
+    NQ, NU = wbc.nq, wbc.nu  # the decision vector: (q̈, τ, λ)
     res = rollout(walker, WalkerGait(walker), walker.evaluation_states(1), record=True)
     state = res.trajectories[0][200:201]  # mid-stride, in single support
     wbc.reset(None, state)
@@ -37,9 +38,9 @@ def test_qp_solution_is_physical(walker) -> None:
     tau = wbc._solve(state[0], wbc.gait.last_targets, 0)
     captured = wbc.last_qp
     z, A = captured["x"], captured["a"]
-    assert tau is not None and np.allclose(tau, z[NQ : NQ + 6])
+    assert tau is not None and np.allclose(tau, z[NQ : NQ + NU])
     np.testing.assert_allclose(A[: NQ + 3] @ z, captured["lba"][: NQ + 3], atol=1e-6)
-    fx, fz, my = z[NQ + 6 :]
+    fx, fz, my = z[NQ + NU :]
     assert fz > 0 and abs(fx) <= wbc.mu * fz + 1e-9
     assert np.all(tau >= wbc.tau_low - 1e-9) and np.all(tau <= wbc.tau_high + 1e-9)
     # Equations of motion against Pinocchio, independently of the QP's own matrices.
@@ -53,7 +54,7 @@ def test_qp_solution_is_physical(walker) -> None:
     pin.updateFramePlacements(model, data)
     frame = wbc.gait.kin.foot_frames[stance]
     J = pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    tau_full = np.concatenate([np.zeros(3), tau]) + J[[0, 2, 4]].T @ z[NQ + 6 :]
+    tau_full = np.concatenate([np.zeros(3), tau]) + J[[0, 2, 4]].T @ z[NQ + NU :]
     tau_full -= walker.model.dof_damping * v
     np.testing.assert_allclose(pin.aba(model, data, q, v, tau_full), z[:NQ], atol=1e-6)
     # The centre of pressure lies under the foot capsule.

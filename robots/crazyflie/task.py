@@ -40,10 +40,38 @@ from robots.mujoco_task import (
     MujocoSimulator,
     MujocoTask,
     compile_spec,
+    joint_addresses,
     load_scene,
     load_spec,
     replicate_on_one_floor,
 )
+
+MODEL_XML = Path(__file__).with_name("model.xml")  # the drone alone (Pinocchio reads it)
+
+
+def _free_joint_layout(model: mujoco.MjModel) -> tuple[slice, slice, slice, slice]:
+    """The state's position, quaternion, linear and angular velocity slices of the drone's
+    free joint ``root``, from its addresses in the model."""
+    q, v = joint_addresses(model, "root")
+    nq = model.nq
+    return (
+        slice(q.start, q.start + 3),
+        slice(q.start + 3, q.stop),
+        slice(nq + v.start, nq + v.start + 3),
+        slice(nq + v.start + 3, nq + v.stop),
+    )
+
+
+# Where the state (qpos, then qvel) holds what, computed once from model.xml's joint "root":
+# POSITION and QUATERNION are also the qpos slices; LINEAR_DOF and ANGULAR_DOF the qvel ones.
+POSITION, QUATERNION, VELOCITY, ANGULAR_VELOCITY = _free_joint_layout(
+    mujoco.MjModel.from_xml_path(str(MODEL_XML))
+)
+X, Y, Z = range(POSITION.start, POSITION.stop)
+NQ = QUATERNION.stop  # qpos of one drone
+LINEAR_DOF = slice(VELOCITY.start - NQ, VELOCITY.stop - NQ)
+ANGULAR_DOF = slice(ANGULAR_VELOCITY.start - NQ, ANGULAR_VELOCITY.stop - NQ)
+OBSERVED = np.r_[POSITION, VELOCITY]  # the observation (x, y, z, vx, vy, vz)
 
 # The paper's seven discrete actions as unit velocity directions (world frame).
 DISCRETE_DIRECTIONS = np.array(
@@ -139,7 +167,7 @@ class CrazyflieSimulator(MujocoSimulator):
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         super().set_state(state, rows)
-        up = state[:, 2] > self.takeoff_height
+        up = state[:, Z] > self.takeoff_height
         if rows is None:
             self.airborne[:] = up
         else:
@@ -154,7 +182,7 @@ class CrazyflieSimulator(MujocoSimulator):
         body = thrust @ self.wrench.T  # (B, 6) body-frame wrench about the body origin
         # The attitude at the current qpos, as the next mj_step's kinematics will see it
         # (data.xmat still holds the previous step's).
-        R = quat_to_rot(self.qpos[:, 3:7])
+        R = quat_to_rot(self.qpos[:, QUATERNION])
         force = np.einsum("bij,bj->bi", R, body[:, :3])
         # xfrc_applied acts at the centre of mass: move the torque there from the origin.
         torque = np.einsum("bij,bj->bi", R, body[:, 3:] - np.cross(self.com, body[:, :3]))
@@ -187,7 +215,7 @@ class Crazyflie(MujocoTask):
     name = "crazyflie"
     env_name = "Crazyflie"
     description = "Crazyflie 2.x quadrotor: take off and land inside a 0.25 m circle at the origin"
-    model_path = Path(__file__).with_name("model.xml")  # the drone alone (Pinocchio reads it)
+    model_path = MODEL_XML
     scene_path = Path(__file__).with_name("scene.xml")  # model.xml over the floor: simulated
     frame_skip = 10  # 10 x 2 ms = 20 ms control period (50 Hz); see README.md
     required_joints = ("root",)
@@ -251,11 +279,13 @@ class Crazyflie(MujocoTask):
         self.thrust_high = self.model.actuator_ctrlrange[:, 1].copy()
         if np.any(np.abs(self.com) > 1e-9):
             raise RobotError("the inner loop assumes the body origin is the centre of mass")
+        if _free_joint_layout(self.model) != (POSITION, QUATERNION, VELOCITY, ANGULAR_VELOCITY):
+            raise RobotError(f"{self.model_path}: the state must begin with the free joint 'root'")
 
     # -- batches ------------------------------------------------------------------------
     def copy_offsets(self, batch_size: int) -> np.ndarray:
         offset = np.zeros((batch_size, self.model.nq))
-        offset[:, :3] = np.arange(batch_size)[:, None] * np.asarray(self.copy_spacing)
+        offset[:, POSITION] = np.arange(batch_size)[:, None] * np.asarray(self.copy_spacing)
         return offset
 
     def load_spec(self) -> mujoco.MjSpec:
@@ -301,20 +331,20 @@ class Crazyflie(MujocoTask):
         """Standing level on the floor, at rest, uniform in the paper's start square."""
         states = np.zeros((n, self.state_dim))
         w = self.start_half_width
-        states[:, 0] = rng.uniform(self.start_center[0] - w, self.start_center[0] + w, n)
-        states[:, 1] = rng.uniform(self.start_center[1] - w, self.start_center[1] + w, n)
-        states[:, 3] = 1.0  # identity quaternion (w, x, y, z)
+        states[:, X] = rng.uniform(self.start_center[0] - w, self.start_center[0] + w, n)
+        states[:, Y] = rng.uniform(self.start_center[1] - w, self.start_center[1] + w, n)
+        states[:, QUATERNION.start] = 1.0  # identity quaternion (w, x, y, z)
         return states
 
     def check_states(self, states: Any) -> np.ndarray:
         arr = super().check_states(states)
-        norm = np.linalg.norm(arr[:, 3:7], axis=1)
+        norm = np.linalg.norm(arr[:, QUATERNION], axis=1)
         if np.any(np.abs(norm - 1.0) > 1e-6):
             raise RobotError(f"{self.name}: quaternion (qw, qx, qy, qz) must have unit norm")
         return arr
 
     def observe(self, state: np.ndarray) -> np.ndarray:
-        return state[:, [0, 1, 2, 7, 8, 9]]
+        return state[:, OBSERVED]
 
     # -- control --------------------------------------------------------------------------
     def velocity_setpoint(self, action: np.ndarray) -> np.ndarray:
@@ -388,10 +418,12 @@ class Crazyflie(MujocoTask):
         for _ in range(self.frame_skip):
             if tracking:  # the inner loop runs at the physics rate
                 q, v = sim.qpos, sim.qvel
-                thrust = self.rotor_thrusts(v_ref, q[:, 3:7], v[:, :3], v[:, 3:])
+                thrust = self.rotor_thrusts(
+                    v_ref, q[:, QUATERNION], v[:, LINEAR_DOF], v[:, ANGULAR_DOF]
+                )
             sim.apply_thrust(thrust)  # a body force in a batch: re-applied each substep
             mujoco.mj_step(sim.model, sim.data)
-            z = sim.qpos[:, 2] - sim.offset[:, 2]
+            z = sim.qpos[:, Z] - sim.offset[:, Z]
             sim.airborne |= z > self.takeoff_height
             touched |= sim.airborne & sim.on_floor()
         return self._outcome(sim, touched)
@@ -415,16 +447,16 @@ class Crazyflie(MujocoTask):
 
     def observe_one(self, sim: CrazyflieSimulator) -> np.ndarray:
         """The one copy's ``(x, y, z, vx, vy, vz)``, read from ``qpos``/``qvel`` (offset 0)."""
-        x, y, z = sim.flat_qpos[:3].tolist()
-        vx, vy, vz = sim.flat_qvel[:3].tolist()
+        x, y, z = sim.flat_qpos[POSITION].tolist()
+        vx, vy, vz = sim.flat_qvel[LINEAR_DOF].tolist()
         return np.array([[x, y, z, vx, vy, vz]])
 
     def _outcome(self, sim: CrazyflieSimulator, touched: np.ndarray) -> StepResult:
         """End-of-period tests of a batch: landing, failure, the environment reward."""
         B = sim.batch_size
         state = sim.get_state()
-        pos = state[:, :3]
-        R = quat_to_rot(state[:, 3:7])
+        pos = state[:, POSITION]
+        R = quat_to_rot(state[:, QUATERNION])
         finite = np.all(np.isfinite(state), axis=1)
         tipped = R[:, 2, 2] < np.cos(self.max_tilt)
         out = np.abs(pos[:, :2]).max(axis=1) > self.box_half_width
@@ -522,14 +554,14 @@ class Crazyflie(MujocoTask):
     # -- score and reporting ------------------------------------------------------------------
     def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
         """Distance to the goal where the episode ended: horizontal if the drone is down."""
-        pos = np.asarray(state, dtype=np.float64)[:, :3] - np.asarray(self.goal)
+        pos = np.asarray(state, dtype=np.float64)[:, POSITION] - np.asarray(self.goal)
         down = pos[:, 2] <= self.takeoff_height
         height = np.where(down, 0.0, pos[:, 2])
         return np.sqrt(pos[:, 0] ** 2 + pos[:, 1] ** 2 + height**2)
 
     def landing_positions(self, final_states: np.ndarray) -> np.ndarray:
         """Horizontal positions ``(B, 2)`` of a batch of final states (the landing markers)."""
-        return np.asarray(final_states, dtype=np.float64)[:, :2].copy()
+        return np.asarray(final_states, dtype=np.float64)[:, [X, Y]]
 
     def landing_summary(self, final_states: np.ndarray) -> dict[str, Any]:
         """Mean landing position and spread, as the paper reports them (Section 4.4).

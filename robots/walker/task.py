@@ -32,7 +32,13 @@ import mujoco
 import numpy as np
 
 from robots.base import ActionSpec, RobotError, StepResult
-from robots.mujoco_task import MujocoSimulator, MujocoTask, load_spec, replicate_on_one_floor
+from robots.mujoco_task import (
+    MujocoSimulator,
+    MujocoTask,
+    joint_addresses,
+    load_spec,
+    replicate_on_one_floor,
+)
 
 
 def dm_control_walker_xml() -> Path:
@@ -47,7 +53,8 @@ def dm_control_walker_xml() -> Path:
     return Path(next(iter(spec.submodule_search_locations))) / "walker.xml"
 
 
-# qpos layout of walker.xml (qvel has the same order).
+# The joints of walker.xml in its qpos order (qvel has the same order; Walker checks it):
+# the state's names. Code finds a joint's place by name (Walker.qpos_of, Walker.qvel_of).
 JOINTS = (
     "rootz",
     "rootx",
@@ -61,6 +68,8 @@ JOINTS = (
 )
 LEG_JOINTS = JOINTS[3:]
 ACTUATORS = LEG_JOINTS  # walker.xml names each motor after its joint
+LEG_PARTS = ("hip", "knee", "ankle")
+SIDES = ("right", "left")
 
 
 class Walker(MujocoTask):
@@ -134,6 +143,26 @@ class Walker(MujocoTask):
     perturbation = 0.05  # half-width of the uniform initial perturbations
     knee_perturbation = 0.1  # knees start in [-0.1, 0] rad
 
+    def __init__(self, variant: str | None = None, model_path: str | Path | None = None):
+        super().__init__(variant, model_path)
+        addresses = {j: joint_addresses(self.model, j) for j in JOINTS}
+        #: qpos address (and index in the state) of each joint, by name
+        self.qpos_of = {j: q.start for j, (q, _) in addresses.items()}
+        #: qvel address of each joint (its index in the state is ``nq +`` it)
+        self.qvel_of = {j: v.start for j, (_, v) in addresses.items()}
+        if list(self.qpos_of.values()) != list(range(self.model.nq)) or list(
+            self.qvel_of.values()
+        ) != list(range(self.model.nv)):
+            raise RobotError(f"{self.model_path}: the joints are not in the order {JOINTS}")
+        #: qpos addresses of (hip, knee, ankle), right leg then left: shape (2, 3)
+        self.legs = np.array([[self.qpos_of[f"{s}_{p}"] for p in LEG_PARTS] for s in SIDES])
+        self.height, self.x, self.pitch = (self.qpos_of[j] for j in ("rootz", "rootx", "rooty"))
+        leg_v = [self.model.nq + self.qvel_of[j] for j in LEG_JOINTS]
+        root_v = [self.model.nq + self.qvel_of[j] for j in ("rootx", "rootz", "rooty")]
+        self._observed_velocities = np.array(root_v)  # torso vx, vz, pitch rate
+        self._legs_q = np.array([self.qpos_of[j] for j in LEG_JOINTS])
+        self._legs_v = np.array(leg_v)
+
     # -- model ------------------------------------------------------------------------
     def load_spec(self) -> mujoco.MjSpec:
         """walker.xml without its textures (visual only; 11.8 MB per copy otherwise)."""
@@ -167,13 +196,13 @@ class Walker(MujocoTask):
     def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
         w, wk = self.perturbation, self.knee_perturbation
         qpos = np.zeros((n, self.model.nq))
-        qpos[:, 2] = rng.uniform(-w, w, n)  # pitch
-        for hip, knee, ankle in ((3, 4, 5), (6, 7, 8)):
+        qpos[:, self.pitch] = rng.uniform(-w, w, n)
+        for hip, knee, ankle in self.legs:
             qpos[:, hip] = rng.uniform(-w, w, n)
             qpos[:, knee] = rng.uniform(-wk, 0.0, n)
             qpos[:, ankle] = rng.uniform(-w, w, n)
         qvel = rng.uniform(-w, w, (n, self.model.nv))
-        qpos[:, 0] = -self.lowest_point(qpos)
+        qpos[:, self.height] = -self.lowest_point(qpos)
         return np.concatenate([qpos, qvel], axis=1)
 
     def lowest_point(self, qpos: np.ndarray) -> np.ndarray:
@@ -197,24 +226,23 @@ class Walker(MujocoTask):
     # -- observation, step --------------------------------------------------------------
     def observe(self, state: np.ndarray) -> np.ndarray:
         state = np.asarray(state, dtype=np.float64).reshape(-1, self.state_dim)
-        nq = self.model.nq
         return np.concatenate(
             [
-                state[:, [0]] + self.torso_reference_height,
-                state[:, [2]],
-                state[:, [nq + 1, nq + 0, nq + 2]],
-                state[:, 3:nq],
-                state[:, nq + 3 :],
+                state[:, [self.height]] + self.torso_reference_height,
+                state[:, [self.pitch]],
+                state[:, self._observed_velocities],
+                state[:, self._legs_q],
+                state[:, self._legs_v],
             ],
             axis=1,
         )
 
     def fallen(self, state: np.ndarray) -> np.ndarray:
         """Failure test on a batch of states (see the class docstring for the limits)."""
-        height = state[:, 0] + self.torso_reference_height
+        height = state[:, self.height] + self.torso_reference_height
         return (
             (height < self.min_height)
-            | (np.abs(state[:, 2]) > self.max_pitch)
+            | (np.abs(state[:, self.pitch]) > self.max_pitch)
             | ~np.all(np.isfinite(state), axis=1)
         )
 
@@ -224,14 +252,14 @@ class Walker(MujocoTask):
         if sim.batch_size != 1:
             return super().step_one(sim, action)
         action = np.asarray(action, dtype=np.float64).reshape(1, 6)
-        x_before = sim.qpos[0, 1]
+        x_before = sim.qpos[0, self.x]
         sim.advance(action, self.frame_skip)
         qpos, qvel = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
         effort = self.effort_weight * np.sum(action**2, axis=1)[0] * self.control_period
-        score = float((qpos[1] - x_before) - effort)
+        score = float((qpos[self.x] - x_before) - effort)
         failed = (
-            qpos[0] + self.torso_reference_height < self.min_height
-            or abs(qpos[2]) > self.max_pitch
+            qpos[self.height] + self.torso_reference_height < self.min_height
+            or abs(qpos[self.pitch]) > self.max_pitch
             or not all(map(math.isfinite, qpos + qvel))
         )
         score = score if math.isfinite(score) else 0.0
@@ -239,16 +267,25 @@ class Walker(MujocoTask):
 
     def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
         """:meth:`observe` of the one copy from ``qpos``/``qvel`` (its offset is zero)."""
-        q, v = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
+        q, v = sim.qpos[0], sim.qvel[0]
+        nq = self.model.nq
         return np.array(
-            [[q[0] + self.torso_reference_height, q[2], v[1], v[0], v[2], *q[3:], *v[3:]]]
+            [
+                [
+                    float(q[self.height]) + self.torso_reference_height,
+                    q[self.pitch],
+                    *v[self._observed_velocities - nq],
+                    *q[self._legs_q],
+                    *v[self._legs_v - nq],
+                ]
+            ]
         )
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
         action = np.asarray(action, dtype=np.float64).reshape(sim.batch_size, 6)
-        x_before = sim.qpos[:, 1].copy()
+        x_before = sim.qpos[:, self.x].copy()
         sim.advance(action, self.frame_skip)
-        progress = sim.qpos[:, 1] - x_before
+        progress = sim.qpos[:, self.x] - x_before
         score = progress - self.effort_weight * np.sum(action**2, axis=1) * self.control_period
         failed = self.fallen(sim.get_state())
         score = np.where(np.isfinite(score), score, 0.0)
