@@ -257,3 +257,15 @@ def test_continuous_set_point_is_tracked() -> None:
     vel = sim.get_state()[0, 7:10]
     assert vel == pytest.approx([0.2, -0.1, 0.05], abs=5e-3)
     assert quat_to_rot(sim.get_state()[:, 3:7])[0, 2, 2] > 0.99  # nearly level in cruise
+
+
+def test_the_written_out_rotation_is_scipys() -> None:
+    """``quat_to_rot`` stays written out, so that the compiled one-copy kernel (where scipy
+    cannot be called) computes the batch's numbers bit for bit; it is scipy's ``Rotation`` to
+    round-off, for normalised and unnormalised quaternions alike."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    quat = rng.normal(size=(500, 4)) * rng.uniform(0.5, 2.0, (500, 1))
+    expected = Rotation.from_quat(quat, scalar_first=True).as_matrix()
+    np.testing.assert_allclose(quat_to_rot(quat), expected, rtol=0, atol=1e-12)
