@@ -41,7 +41,7 @@ def cli_bench(args: Any) -> int:
     (and optionally ``args.address`` for Ray). Returns 0 when every cell is done or its
     training diverged, 1 when some failed otherwise, 130 when interrupted."""
     preset = getattr(args, "preset", None) or "quick"
-    # -- perf hook (owner: benchmarks/perf.py): not a suite, the performance figures --------
+    # -- perf hook (benchmarks/perf/): not a suite, the performance figures ----------------
     if preset in ("perf", "perf-quick"):
         from benchmarks.perf import main as perf_main
 

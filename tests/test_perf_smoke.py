@@ -42,7 +42,7 @@ def test_run_perf_tiny_writes_table_and_files(tmp_path):
     row_keys = {"figure", "value", "unit", "limit", "ratio", "target", "met", "note"}
     assert fig["rows"] and all(set(r) == row_keys for r in fig["rows"])
     assert json.loads((tmp_path / "perf.json").read_text())["rows"]
-    assert "| figure |" in (tmp_path / "perf.md").read_text()
+    assert (tmp_path / "perf.md").read_text().count("| figure ") == 1  # the table's header
     assert "figure" in perf.format_table(fig["rows"])
 
 

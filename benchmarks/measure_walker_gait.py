@@ -1,6 +1,6 @@
 """Measure the walker gait demonstrator on the fixed evaluation states (batched simulator).
 
-Usage: ``python -m benchmarks.walker_gait [--states N] [--steps T] [--json FILE]``
+Usage: ``python -m benchmarks.measure_walker_gait [--states N] [--steps T] [--json FILE]``
 
 Runs ``N`` evaluation states (default 1000) for the task's full episode (1000 steps, 25 s)
 in one replicated MuJoCo model and reports the success rate (no fall), the average forward
