@@ -95,3 +95,68 @@ def test_summarize_pools_seeds_and_states():
     assert s["n_seeds"] == 2 and s["n_states"] == 4
     assert s["iqm_low"] <= s["iqm"] <= s["iqm_high"]
     assert "win" not in s
+
+
+# -- scipy.stats reproduces the hand-written statistics --------------------------------------
+def _recorded_datasets() -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(2026)
+    return {
+        # cart-pole-like: capped at 1000 with ties, 2 seeds x 1000 states (one batch)
+        "capped_2x1000": np.minimum(1000.0, np.round(rng.gamma(2.0, 400.0, size=(2, 1000)))),
+        # MountainCar-like steps, 5 seeds x 1000 states (the replicates in several batches)
+        "steps_5x1000": np.round(rng.normal(140.0, 25.0, size=(5, 1000))),
+        # continuous, 3 seeds x 50 states (the drone's and the walker's quick sizes)
+        "normal_3x50": rng.normal(3.0, 0.2, size=(3, 50)),
+        # one seed, 7 states (an odd size: the cut rounds down)
+        "one_1x7": rng.normal(0.0, 1.0, size=(1, 7)),
+    }
+
+
+# Recorded with the hand-written implementation (numpy sort / partition and numpy draws,
+# before scipy.stats.trim_mean and scipy.stats.bootstrap replaced it): IQM, then the IQM's
+# stratified-bootstrap interval (2000 replicates, seed 0, as in the tables), then the mean's
+# and the median's (500 replicates, seed 3).
+RECORDED = {
+    "capped_2x1000": (
+        684.059,
+        (659.6730500000001, 707.408525),
+        (636.6337, 664.201125),
+        (650.2375, 707.0),
+    ),
+    "steps_5x1000": (
+        140.5524,
+        (139.75098, 141.31139000000002),
+        (139.636925, 141.02363),
+        (140.0, 142.0),
+    ),
+    "normal_3x50": (
+        2.988645481316395,
+        (2.953161692054019, 3.019753050149091),
+        (2.944449808954097, 3.0012152710510596),
+        (2.952090164374237, 3.0225814457728704),
+    ),
+    "one_1x7": (
+        0.5934904797989674,
+        (-0.46908534734023294, 2.116697087517964),
+        (-0.19112449336149667, 1.8956145608907202),
+        (-0.7562137229599978, 2.4131157351127213),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RECORDED))
+def test_scipy_statistics_give_the_recorded_numbers(name):
+    """IQM (scipy.stats.trim_mean) and the stratified bootstrap (scipy.stats.bootstrap, one
+    sample per seed) give the numbers of the hand-written code they replaced: the same
+    resampling draws in the same order, the same percentile interval. Tolerance: 1e-12
+    relative, for the order of the additions inside a mean (a partition instead of a sort)."""
+    x = _recorded_datasets()[name]
+    want_iqm, want_ci, want_mean_ci, want_median_ci = RECORDED[name]
+    s = summarize(x, reps=2000, seed=0)
+    assert iqm(x) == pytest.approx(want_iqm, rel=1e-12, abs=1e-12)
+    assert s["iqm"] == pytest.approx(want_iqm, rel=1e-12, abs=1e-12)
+    assert (s["iqm_low"], s["iqm_high"]) == pytest.approx(want_ci, rel=1e-12, abs=1e-12)
+    mean_ci = stratified_bootstrap_ci(list(x), "mean", reps=500, seed=3)
+    median_ci = stratified_bootstrap_ci(list(x), "median", reps=500, seed=3)
+    assert mean_ci == pytest.approx(want_mean_ci, rel=1e-12, abs=1e-12)
+    assert median_ci == pytest.approx(want_median_ci, rel=1e-12, abs=1e-12)
