@@ -31,7 +31,7 @@ A reference file is TOML::
     value = 0
 
 ``collapses`` counts a group's seeds whose final policy collapsed late
-(:func:`benchmarks.report.late_collapse`).
+(:func:`benchmarks.results.late_collapse`).
 
 ``no-worse`` and ``better`` follow the task's score direction (``>=`` / ``>`` where higher
 is better, ``<=`` / ``<`` where lower is). The check exits 1 with a readable table of
@@ -47,6 +47,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from benchmarks.results import collect, demonstrator_scale, seed_stability
 
 SCORE_METRICS = ("mean", "median", "iqm", "iqm_low", "iqm_high", "min", "max")
 RATE_METRICS = ("win", "tie", "loss", "success_rate", "cap_share", "demo_cap_share")
@@ -145,8 +147,6 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
 
 def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> float | None:
     if metric in ("failed", "diverged", "crashed", "missing"):
-        from benchmarks.store import divergence
-
         if method == "*":
             variant = "*"
         if metric == "missing":
@@ -154,8 +154,8 @@ def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> flo
         else:
             keep = {
                 "failed": lambda r: True,
-                "diverged": lambda r: divergence(r.error) is not None,
-                "crashed": lambda r: divergence(r.error) is None,
+                "diverged": lambda r: r.divergence is not None,
+                "crashed": lambda r: r.divergence is None,
             }[metric]
             items = [(r.robot, r.method, r.variant) for r in res.failed if keep(r)]
         n = 0
@@ -167,8 +167,6 @@ def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> flo
     if g is None:
         return None
     if metric == "collapses":
-        from benchmarks.report import demonstrator_scale, seed_stability
-
         scale = demonstrator_scale(res, robot)
         seeds = [seed_stability(r, res.tasks[robot], scale) for r in g.records]
         return float(sum(1 for st in seeds if st is not None and st.collapse))
@@ -185,7 +183,7 @@ def _op(e: Expectation, higher_is_better: bool) -> str:
 
 
 def evaluate_expectation(res: Any, e: Expectation) -> Outcome:
-    """Check one expectation against collected results (:func:`benchmarks.report.collect`)."""
+    """Check one expectation against collected results (:func:`benchmarks.results.collect`)."""
     info = res.tasks.get(e.robot)
     hib = info.higher_is_better if info else True
     if e.metric not in SCORE_METRICS:
@@ -264,8 +262,6 @@ def check(
     results_dir: str | Path, reference: str | Path, reps: int = 500
 ) -> tuple[bool, list[Outcome]]:
     """Check every expectation of ``reference`` against the store in ``results_dir``."""
-    from benchmarks.report import collect
-
     results_dir = Path(results_dir)
     if not (results_dir / "results.sqlite").exists():
         raise CheckError(f"no results store in {results_dir} (run `rpcl bench` first)")

@@ -43,6 +43,8 @@ def cli_bench(args: Any) -> int:
     preset = getattr(args, "preset", None) or "quick"
     # -- perf hook (benchmarks/perf/): not a suite, the performance figures ----------------
     if preset in ("perf", "perf-quick"):
+        # Imported here, as the runner below: `rpcl bench check` then loads neither (the
+        # runner and the figures pull in torch and matplotlib, ~2 s).
         from benchmarks.perf import main as perf_main
 
         out_perf = getattr(args, "out", None) or "results/perf"

@@ -10,7 +10,7 @@
   states of the fixed evaluation set.
 * Snapshot scores: per (robot, method, variant), the mean evaluation score of each policy
   snapshot against its training episode, one line per seed (stability across training;
-  late collapses marked, see ``benchmarks.report.late_collapse``).
+  late collapses marked, see ``benchmarks.results.late_collapse``).
 * Learned reward scale: ``reward_scale`` of ``curve.csv`` (mean |g| over the newest
   inventory trajectory, logged every 50 episodes) against the episode, one line per seed,
   for the methods whose reward is learned (RPCL, its variants, ``rpcl-rho0``); beneath it
@@ -20,12 +20,21 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from benchmarks.plotting import (
+    curve_band,
+    pyplot,
+    read_curve,
+    read_curve_pairs,
+    reward_grid,
+    save_figure,
+)
+from benchmarks.results import stability
+from benchmarks.robot_figures import make_robot_figures, rpcl_filmstrips
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, robot_entry
 from benchmarks.verdict import reward_text, rpcl_group
 
@@ -43,64 +52,6 @@ DEFAULT_SURFACES: dict[str, dict[str, Any]] = {
 N_PAIRED = 10
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig: Any, folder: Path, name: str) -> list[Path]:
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        path = folder / f"{name}.{ext}"
-        fig.savefig(path, dpi=130 if ext == "png" else None, bbox_inches="tight")
-        paths.append(path)
-    _plt().close(fig)
-    return paths
-
-
-def read_curve(path: Path, column: str = "env_score") -> np.ndarray:
-    """One column of a run's ``curve.csv`` as floats (empty cells skipped)."""
-    if not path.exists():
-        return np.zeros(0)
-    with path.open() as fh:
-        values = [float(r[column]) for r in csv.DictReader(fh) if r.get(column) not in ("", None)]
-    return np.asarray(values)
-
-
-def smooth(x: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average (the first ``window - 1`` points average what exists)."""
-    if window <= 1 or len(x) == 0:
-        return x
-    c = np.cumsum(np.insert(x, 0, 0.0))
-    out = np.empty(len(x))
-    for i in range(len(x)):
-        lo = max(0, i + 1 - window)
-        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
-    return out
-
-
-def curve_band(curves: list[np.ndarray], window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and 95 % normal band across seeds of smoothed curves (cut to the shortest).
-
-    The band is clipped to the range the seeds' curves span (a normal band with two seeds
-    would otherwise leave the possible scores).
-    """
-    n = min(len(c) for c in curves)
-    arr = np.stack([smooth(c[:n], window) for c in curves])
-    mean = arr.mean(axis=0)
-    if len(arr) < 2:
-        return mean, mean, mean
-    half = 1.96 * arr.std(axis=0, ddof=1) / np.sqrt(len(arr))
-    lo = np.maximum(mean - half, arr.min(axis=0))
-    hi = np.minimum(mean + half, arr.max(axis=0))
-    return mean, lo, hi
-
-
 def _run_dir(res: Any, record: Any) -> Path | None:
     if not record.run_dir:
         return None
@@ -110,7 +61,7 @@ def _run_dir(res: Any, record: Any) -> Path | None:
 
 def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path]:
     """One panel per robot, one line per method (or per RPCL variant if ``variants``)."""
-    plt = _plt()
+    plt = pyplot()
     robots = []
     for r in res.robots:
         gs = [
@@ -161,56 +112,7 @@ def learning_curves(res: Any, folder: Path, variants: bool = False) -> list[Path
         "the seeds' range)",
         fontsize=9,
     )
-    return _save(fig, folder, "learning_curves_variants" if variants else "learning_curves")
-
-
-def reward_grid(
-    checkpoint: Path, task: Any, spec: dict[str, Any], n: int = 60, raw: bool = False
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``g`` of a checkpoint on an ``n x n`` grid of two observation dimensions.
-
-    With ``raw``, the network's output before the bounding ``tanh`` (where the config's
-    ``reward_scale`` is ``"tanh"``): a saturated ``g`` of ±1 still shows its shape there.
-
-    Parameters
-    ----------
-    checkpoint
-        A run's ``checkpoint.pt``.
-    task
-        The task (for the observation names).
-    spec
-        ``x``, ``y`` (observation names), ``x_range``, ``y_range`` and optional ``fixed``
-        (values of the other observation features; default 0).
-    """
-    import torch
-
-    from rpcl.checkpoint import load_checkpoint
-    from rpcl.config import make_config
-    from rpcl.networks import RewardNet
-
-    state = load_checkpoint(checkpoint)
-    learner = state.get("learner", state)
-    config = make_config(learner["config"])
-    weights = learner["reward"]
-    first = next(k for k in weights if k.endswith("weight"))
-    inputs = int(weights[first].shape[1])
-    net = RewardNet(inputs, config.reward_hidden, config.reward_scale)
-    net.load_state_dict(weights)
-    net.eval()
-    names = list(task.observation_names)
-    ix, iy = names.index(spec["x"]), names.index(spec["y"])
-    xs = np.linspace(*spec["x_range"], n)
-    ys = np.linspace(*spec["y_range"], n)
-    X, Y = np.meshgrid(xs, ys)
-    feats = np.zeros((n * n, inputs), dtype=np.float32)  # action features (if any): 0
-    for name, value in (spec.get("fixed") or {}).items():
-        feats[:, names.index(name)] = value
-    feats[:, ix] = X.ravel()
-    feats[:, iy] = Y.ravel()
-    with torch.no_grad():
-        x = torch.as_tensor(feats)
-        Z = (net.net(x).squeeze(-1) if raw else net(x)).numpy().reshape(n, n)
-    return X, Y, Z
+    return save_figure(fig, folder, "learning_curves_variants" if variants else "learning_curves")
 
 
 def surface_caption(res: Any) -> str:
@@ -227,7 +129,7 @@ def surface_caption(res: Any) -> str:
 
 def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
     """The learned reward of the first-seed RPCL run of each robot (paper's Fig. 2)."""
-    plt = _plt()
+    plt = pyplot()
     from robots import load_task
 
     panels, errors = [], []
@@ -285,12 +187,12 @@ def reward_surfaces(res: Any, folder: Path) -> tuple[list[Path], list[str]]:
                 fontsize=8,
                 color="darkred" if verdict.startswith("degenerate") else "black",
             )
-    return _save(fig, folder, "reward_surface"), errors
+    return save_figure(fig, folder, "reward_surface"), errors
 
 
 def paired_comparison(res: Any, folder: Path, method: str = "rpcl", seed: int = 0) -> list[Path]:
     """Learner vs demonstrator on ``N_PAIRED`` random states of the fixed set (Fig. 3)."""
-    plt = _plt()
+    plt = pyplot()
     panels = []
     for robot in res.robots:
         info = res.tasks[robot]
@@ -317,17 +219,15 @@ def paired_comparison(res: Any, folder: Path, method: str = "rpcl", seed: int = 
         ax.set_title(robot)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
     fig.suptitle(f"{method} vs demonstrator on {N_PAIRED} random initial states", fontsize=9)
-    return _save(fig, folder, "paired_comparison")
+    return save_figure(fig, folder, "paired_comparison")
 
 
 def snapshot_scores(res: Any, folder: Path) -> list[Path]:
     """Snapshot mean score vs training episode, one line per seed, per (robot, method)."""
-    from benchmarks.report import stability
-
     panels = [(g, seeds) for g, seeds in stability(res) if any(st.snapshots for st in seeds)]
     if not panels:
         return []
-    plt = _plt()
+    plt = pyplot()
     ncols = min(4, len(panels))
     nrows = -(-len(panels) // ncols)
     fig, axes = plt.subplots(
@@ -372,7 +272,7 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / (3.1 * nrows)))
-    return _save(fig, folder, "snapshot_scores")
+    return save_figure(fig, folder, "snapshot_scores")
 
 
 def _learns_reward(g: Any) -> bool:
@@ -456,7 +356,7 @@ def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
     robots = [(r, runs) for r in res.robots if (runs := _learned_reward_runs(res, r))]
     if not robots:
         return []
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(
         3, len(robots), figsize=(5 * len(robots), 9.6), squeeze=False, sharex="col"
     )
@@ -528,33 +428,13 @@ def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
         "episodes; middle: the policy snapshots' reward nets; bottom: |learned return|)",
         fontsize=9,
     )
-    return _save(fig, folder, "reward_scale")
-
-
-def read_curve_pairs(path: Path, column: str) -> np.ndarray:
-    """``(episode, value)`` rows of ``curve.csv`` where ``column`` is a finite number."""
-    if not path.exists():
-        return np.zeros((0, 2))
-    rows = []
-    with path.open() as fh:
-        for r in csv.DictReader(fh):
-            raw = r.get(column)
-            if raw in ("", None):
-                continue
-            try:
-                v = float(raw)
-            except ValueError:
-                continue
-            if np.isfinite(v):
-                rows.append((float(r["episode"]), v))
-    return np.asarray(rows, dtype=float).reshape(-1, 2)
+    return save_figure(fig, folder, "reward_scale")
 
 
 def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
     """The drone's landings and learned reward planes (Figs. 5, 4), a walker filmstrip
     (Fig. 6), and a rendered filmstrip of every robot's RPCL policy beside its demonstrator,
     from the suite's first RPCL run on each robot, on its evaluation states."""
-    from benchmarks.robot_figures import make_robot_figures, rpcl_filmstrips
     from rpcl.envs import rendering_available
 
     runs: dict[str, Path | None] = {}

@@ -25,8 +25,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from benchmarks.report import collect
-from benchmarks.store import divergence
+from benchmarks.results import collect
 from benchmarks.suite import DEMONSTRATOR_PREFIX
 from benchmarks.verdict import reward_text
 
@@ -43,7 +42,7 @@ def build_reference(out: str | Path, note: str = "") -> str:
     """The reference file's text for the run stored in ``out``."""
     res = collect(out)
     name = res.suite.name if res.suite else "?"
-    diverged = [r for r in res.failed if divergence(r.error)]
+    diverged = [r for r in res.failed if r.divergence]
     summary, blocks = [], []
     blocks.append(
         _expect(

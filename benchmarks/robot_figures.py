@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.figures import _plt, _save, reward_grid
+from benchmarks.plotting import pyplot, reward_grid, save_figure
 from rpcl.evaluation import EvaluationResult, evaluate
 
 DRONE_HEIGHTS = (0.01, 0.2, 0.8)  # the heights of the paper's Fig. 4
@@ -41,7 +41,7 @@ def landing_table(task: Any, results: dict[str, EvaluationResult]) -> str:
 
 def landing_scatter(task: Any, results: dict[str, EvaluationResult], folder: Path) -> list[Path]:
     """Landing markers of every policy with the 0.25 m circle (the paper's Fig. 5)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
     circle = plt.Circle((0, 0), task.landing_radius, fill=False, ls="--", color="k")
     ax.add_patch(circle)
@@ -53,12 +53,12 @@ def landing_scatter(task: Any, results: dict[str, EvaluationResult], folder: Pat
     ax.set_ylabel("y (m)")
     ax.set_title("Landing positions (circle: 0.25 m)")
     ax.legend()
-    return _save(fig, folder, "drone_landings")
+    return save_figure(fig, folder, "drone_landings")
 
 
 def drone_reward_planes(checkpoint: Path, task: Any, folder: Path) -> list[Path]:
     """The learned reward over the horizontal plane at three heights (the paper's Fig. 4)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(DRONE_HEIGHTS), figsize=(4 * len(DRONE_HEIGHTS), 3.6))
     for ax, z in zip(axes, DRONE_HEIGHTS, strict=True):
         spec = {
@@ -76,7 +76,7 @@ def drone_reward_planes(checkpoint: Path, task: Any, folder: Path) -> list[Path]
         fig.colorbar(mesh, ax=ax)
     axes[0].set_ylabel("y (m)")
     fig.suptitle("learned reward g (before the bounding tanh), velocities 0")
-    return _save(fig, folder, "drone_reward_planes")
+    return save_figure(fig, folder, "drone_reward_planes")
 
 
 def walker_filmstrip(
@@ -85,7 +85,7 @@ def walker_filmstrip(
     """Stick figures of the walker at evenly spaced states of one trajectory (Fig. 6)."""
     import mujoco
 
-    plt = _plt()
+    plt = pyplot()
     model = task.model
     data = mujoco.MjData(model)
     picks = np.linspace(0, len(trajectory) - 1, frames).astype(int)
@@ -103,7 +103,7 @@ def walker_filmstrip(
     ax.axhline(0, color="0.5", lw=1)
     ax.set_aspect("equal")
     ax.axis("off")
-    return _save(fig, folder, "walker_filmstrip")
+    return save_figure(fig, folder, "walker_filmstrip")
 
 
 def robot_filmstrip(
@@ -121,7 +121,7 @@ def robot_filmstrip(
     """
     from rpcl.envs import StateRenderer
 
-    plt = _plt()
+    plt = pyplot()
     renderer = StateRenderer(task, *size)
     try:
         fig, axes = plt.subplots(
@@ -139,7 +139,7 @@ def robot_filmstrip(
         fig.suptitle(f"{task.task_id}: the same fixed initial state", fontsize=9)
     finally:
         renderer.close()
-    return _save(fig, folder, f"{task.task_id}_filmstrip_rendered")
+    return save_figure(fig, folder, f"{task.task_id}_filmstrip_rendered")
 
 
 def rpcl_filmstrips(runs: dict[str, Path], folder: Path, frames: int = 6) -> dict[str, list[Path]]:

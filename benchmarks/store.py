@@ -10,8 +10,10 @@ skips exactly the cells whose rows are there.
 Tables
 ------
 ``cells``
-    One row per finished cell: status ``done`` or ``failed`` (with the traceback), the
-    cell's definition, the training summary, timing and the worker that ran it.
+    One row per finished cell: status ``done`` or ``failed`` (with the traceback, and in
+    ``failure_json`` what kind of failure the worker found: ``{"kind": "diverged",
+    "reason": "at episode N: ..."}`` or ``{"kind": "crashed"}``), the cell's definition,
+    the training summary, timing and the worker that ran it.
 ``evaluations``
     Per cell, one row per evaluated checkpoint (``which``: ``final`` for the checkpoint at
     the end of training or a demonstrator's run; ``best`` and others are free for a trainer
@@ -40,7 +42,11 @@ holds :func:`lock_results_dir` on the results directory while it runs, so a seco
 the same ``--out`` refuses, naming the process that holds it.
 
 Schema versions: 1 had no ``snapshots`` table; opening a version-1 store adds it (empty),
-so older results stay readable and simply have no snapshot scores.
+so older results stay readable and simply have no snapshot scores. The nullable column
+``cells.failure_json`` came later within version 2: opening an older store for writing adds
+it, a reader that does not know it ignores it, and a failed row without it (written before
+it existed) is read as before: its training diverged when its traceback says so
+(:func:`divergence`).
 """
 
 from __future__ import annotations
@@ -78,6 +84,7 @@ CREATE TABLE IF NOT EXISTS cells (
     train_json TEXT,
     worker_json TEXT,
     error TEXT,
+    failure_json TEXT,
     run_dir TEXT,
     wall_time_s REAL,
     finished_at REAL NOT NULL,
@@ -151,7 +158,9 @@ def divergence(error: str | None) -> str | None:
 
     A diverged cell is a result (the method, read this way, blows up), not a crash: the
     runner stores it as ``failed`` with the traceback, does not re-run it on resume, and the
-    tables show it as "diverged" with this reason.
+    tables show it as "diverged" with this reason. The worker marks it so in the record's
+    ``failure``; this reading of the text is for records stored before that mark existed
+    (:attr:`CellRecord.divergence`), and for the worker's own message.
     """
     if not error or DIVERGED_MARK not in error:
         return None
@@ -252,6 +261,7 @@ class CellRecord:
     session: int | None
     evaluations: dict[str, Evaluation] = field(default_factory=dict)
     snapshots: list[Snapshot] = field(default_factory=list)  # by episode
+    failure: dict[str, Any] | None = None  # the worker's kind of failure; None: not recorded
 
     @property
     def key(self) -> Key:
@@ -260,6 +270,17 @@ class CellRecord:
     @property
     def final(self) -> Evaluation | None:
         return self.evaluations.get("final")
+
+    @property
+    def divergence(self) -> str | None:
+        """Why this failed cell's training diverged (``"at episode N: ..."``), or None.
+
+        From the failure kind the worker stored; a failed record stored before there was one
+        is read from its traceback, as it always was.
+        """
+        if self.failure is None:
+            return divergence(self.error) if self.status == "failed" else None
+        return self.failure.get("reason") if self.failure.get("kind") == "diverged" else None
 
 
 class StoreError(RobotError):
@@ -414,6 +435,8 @@ class ResultStore:
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
                         self._conn.execute(stmt)
+                if "failure_json" not in self._cell_columns():  # a store from before it
+                    self._conn.execute("ALTER TABLE cells ADD COLUMN failure_json TEXT")
                 # A version-1 store has just gained the (empty) snapshots table: version 2.
                 self._conn.execute(
                     "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
@@ -423,6 +446,9 @@ class ResultStore:
             self._conn.close()
             raise
         self._tables = self._table_names()
+
+    def _cell_columns(self) -> set[str]:
+        return {r[1] for r in self._conn.execute("PRAGMA table_info(cells)").fetchall()}
 
     def _table_names(self) -> set[str]:
         rows = self._conn.execute("SELECT name FROM sqlite_master WHERE type='table'")
@@ -493,6 +519,7 @@ class ResultStore:
         wall_time_s: float | None = None,
         session: int | None = None,
         snapshots: list[Snapshot] | None = None,
+        failure: dict[str, Any] | None = None,
     ) -> None:
         """Write (or replace) one cell, its evaluations and its snapshot scores in a single
         transaction."""
@@ -509,9 +536,9 @@ class ResultStore:
                 )
             c.execute(
                 "INSERT OR REPLACE INTO cells (robot, method, variant, seed, hash, cell_id, "
-                "kind, status, cell_json, train_json, worker_json, error, run_dir, "
-                "wall_time_s, finished_at, session) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "kind, status, cell_json, train_json, worker_json, error, failure_json, "
+                "run_dir, wall_time_s, finished_at, session) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     *key,
                     cell_id,
@@ -521,6 +548,7 @@ class ResultStore:
                     json.dumps(train) if train is not None else None,
                     json.dumps(worker) if worker is not None else None,
                     error,
+                    json.dumps(failure) if failure is not None else None,
                     run_dir,
                     wall_time_s,
                     time.time(),
@@ -670,10 +698,7 @@ class ResultStore:
 
     def diverged_keys(self) -> set[Key]:
         """Failed cells whose training diverged (a result: not re-run on resume)."""
-        rows = self._conn.execute(
-            "SELECT robot, method, variant, seed, hash, error FROM cells WHERE status='failed'"
-        ).fetchall()
-        return {tuple(r)[:5] for r in rows if divergence(r["error"])}  # type: ignore[misc]
+        return {r.key for r in self.records(status="failed", with_scores=False) if r.divergence}
 
     @_reading
     def records(self, status: str | None = None, with_scores: bool = True) -> list[CellRecord]:
@@ -749,6 +774,11 @@ class ResultStore:
             wall_time_s=r["wall_time_s"],
             finished_at=float(r["finished_at"]),
             session=r["session"],
+            failure=(
+                json.loads(r["failure_json"])
+                if "failure_json" in r.keys() and r["failure_json"]
+                else None
+            ),
         )
 
 

@@ -8,19 +8,14 @@ survival bonus, a goal that ends the costs), not by a reward learned from demons
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from benchmarks.results import GroupResult, Results
 from benchmarks.stats import hierarchical_bootstrap_ci
+from benchmarks.store import CellRecord
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
-
-if TYPE_CHECKING:
-    from benchmarks.store import CellRecord
-
-# ``res`` below is a :class:`benchmarks.report.Results` and a group a ``GroupResult``; they are
-# read, not imported, so that the report can import this module without a circle.
-GroupResult = Results = Any
 
 # The RPCL row of a task: the configuration chosen on validation states, else the default.
 RPCL_VARIANTS = ("recommended", DEFAULT_VARIANT)

@@ -8,10 +8,12 @@ import sqlite3
 
 import numpy as np
 
-from benchmarks.report import collect, late_collapse, table_stability, write_report
+from benchmarks.report import write_report
+from benchmarks.results import collect, late_collapse
 from benchmarks.runner import run_suite
 from benchmarks.store import Evaluation, ResultStore, Snapshot, divergence
 from benchmarks.suite import parse_suite
+from benchmarks.tables import table_stability
 
 DIVERGED = (
     "Traceback (most recent call last):\n  ...\nrobots.base.RobotError: training diverged at "
@@ -133,10 +135,14 @@ def test_stability_ablation_and_table3_from_a_store(tmp_path):
     path = write_report(tmp_path, figures=True, reps=50)
     text = path.read_text()
     ablation = (tmp_path / "tables" / "ablation.md").read_text()
+
     # Common seeds of the ablation rows: constant-reward has only seed 0, so every row is
     # computed on seed 0; RPCL over both seeds is given beside it.
-    line = next(ln for ln in ablation.splitlines() if ln.startswith("| cartpole | RPCL |"))
-    assert "| 0 | 1000 ± 0 |" in line and "504 ± 496 (seeds 0, 1)" in line
+    def cells(line: str) -> list[str]:  # a Markdown table row's cells, padding stripped
+        return [c.strip() for c in line.strip().strip("|").split("|")]
+
+    row = next(cells(ln) for ln in ablation.splitlines() if cells(ln)[:2] == ["cartpole", "RPCL"])
+    assert row[2:4] == ["0", "1000 ± 0"] and "504 ± 496 (seeds 0, 1)" in row[-1]
     assert "diverged (seed 0 diverged at episode 12: actor loss is not finite" in ablation
     assert "win / tie / loss" in ablation and "IQM" in ablation
     table3 = (tmp_path / "tables" / "table3.md").read_text()

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.report import collect, write_report
+from benchmarks.report import write_report
+from benchmarks.results import collect
 from benchmarks.select import main as select_main
 from benchmarks.select import rank_variants, validation_rows
 from benchmarks.store import Evaluation, ResultStore

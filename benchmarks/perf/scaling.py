@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.backends import Runner
 from benchmarks.perf.common import ROOT
+from benchmarks.runner import make_jobs
+from benchmarks.suite import expand, parse_suite, source_hash
 
 # -- suite scaling --------------------------------------------------------------------------
 SCALING_SUITE = """
@@ -37,8 +40,6 @@ episodes = {episodes}
 
 def _run_backend(jobs: list, backend: str, workers: int) -> dict[str, Any]:
     import multiprocessing
-
-    from benchmarks.runner import Runner
 
     results: list[dict[str, Any]] = []
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -92,16 +93,13 @@ def suite_scaling(
     """Run ``cells`` equal cells (cart-pole, ac-env, one seed each) through each backend.
 
     Uses the runner's public pieces (:func:`benchmarks.suite.expand`,
-    :func:`benchmarks.runner.make_jobs`, :class:`benchmarks.runner.Runner`); every backend
+    :func:`benchmarks.runner.make_jobs`, :class:`benchmarks.backends.Runner`); every backend
     gets a fresh output folder, so nothing resumes from another. A cell's compute time is
     the wall time ``run_cell`` reports from inside the worker (imports, training,
     evaluation); the backend overhead is what the worker-seconds hold beyond it (process
     start, pickling, scheduling). Ray is started by the runner with
     ``ray.init(num_cpus=W, include_dashboard=False)``.
     """
-    from benchmarks.runner import make_jobs
-    from benchmarks.suite import expand, parse_suite, source_hash
-
     text = SCALING_SUITE.format(
         seeds=list(range(cells)), eval_states=eval_states, episodes=episodes
     )
@@ -154,7 +152,8 @@ warnings.simplefilter("ignore")
 from pathlib import Path
 from benchmarks.perf.common import vm_status
 from benchmarks.perf.scaling import SCALING_SUITE
-from benchmarks.runner import Runner, make_jobs
+from benchmarks.backends import Runner
+from benchmarks.runner import make_jobs
 from benchmarks.suite import expand, parse_suite, source_hash
 cells = expand(parse_suite(SCALING_SUITE.format(seeds=[0], eval_states={eval_states},
                                                 episodes={episodes}))).cells
