@@ -4,11 +4,13 @@ interval, and the paired win rate against the demonstrator.
 The interquartile mean and the stratified bootstrap follow Agarwal, Schwarzer, Castro,
 Courville and Bellemare, "Deep Reinforcement Learning at the Edge of the Statistical
 Precipice", NeurIPS 2021 (the ``rliable`` library). ``rliable.library`` does not import
-here (its ``arch`` dependency fails with this pandas/numpy 2), so both are implemented
-below with rliable's definitions: IQM is the 25 %-trimmed mean of all scores
-(``rliable.metrics.aggregate_iqm``), and a bootstrap replicate resamples, with replacement,
-*within each stratum independently*, keeping every stratum's size (rliable's
-``StratifiedBootstrap``); the interval is the percentile interval of the replicates.
+here (its ``arch`` dependency fails with this pandas/numpy 2); ``scipy.stats`` gives the
+same definitions: IQM is the 25 %-trimmed mean of all scores (``scipy.stats.trim_mean``,
+rliable's ``aggregate_iqm``), and a bootstrap replicate resamples, with replacement, *within
+each stratum independently*, keeping every stratum's size (``scipy.stats.bootstrap`` with
+one sample per stratum; rliable's ``StratifiedBootstrap``); the interval is the percentile
+interval of the replicates. The two-stage bootstrap that resamples the seeds too
+(:func:`hierarchical_bootstrap_ci`) is not one scipy draws: it stays written out here.
 
 What the strata are
 -------------------
@@ -26,32 +28,37 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from scipy.stats import bootstrap, trim_mean
 
 DEFAULT_REPS = 2000
 DEFAULT_CONFIDENCE = 0.95
 
 
+IQM_CUT = 0.25  # the share cut from each end of the sorted scores
+
+
 def iqm(scores: np.ndarray | Sequence[float]) -> float:
     """Interquartile mean: the mean of the middle 50 % of all scores (25 % trimmed each end).
 
-    Same definition as ``scipy.stats.trim_mean(x, 0.25)`` and rliable's ``aggregate_iqm``:
-    ``int(0.25 * n)`` values are cut from each end of the sorted scores.
+    ``scipy.stats.trim_mean(x, 0.25)``, rliable's ``aggregate_iqm``: ``int(0.25 * n)``
+    values are cut from each end of the sorted scores.
     """
-    x = np.sort(np.asarray(scores, dtype=np.float64).ravel())
+    x = np.asarray(scores, dtype=np.float64).ravel()
     if x.size == 0:
         return float("nan")
-    cut = int(0.25 * x.size)
-    return float(x[cut : x.size - cut].mean())
+    return float(trim_mean(x, IQM_CUT))
 
 
-def _iqm_rows(rows: np.ndarray) -> np.ndarray:
-    """IQM of every row (a partial sort: only the two cut ranks need to be in place)."""
-    n = rows.shape[1]
-    cut = int(0.25 * n)
-    if n - 2 * cut <= 0:
-        return np.full(rows.shape[0], np.nan)
-    part = np.partition(rows, (cut, n - cut - 1), axis=1)
-    return part[:, cut : n - cut].mean(axis=1)
+def _iqm_rows(rows: np.ndarray, axis: int = -1) -> np.ndarray:
+    """IQM along ``axis`` (every row at once)."""
+    return trim_mean(rows, IQM_CUT, axis=axis)
+
+
+_STATISTICS: dict[str, Callable[..., np.ndarray]] = {
+    "iqm": _iqm_rows,
+    "mean": np.mean,
+    "median": np.median,
+}
 
 
 def stratified_bootstrap_ci(
@@ -63,6 +70,11 @@ def stratified_bootstrap_ci(
     seed: int = 0,
 ) -> tuple[float, float]:
     """Percentile interval of ``statistic`` under the stratified bootstrap.
+
+    ``scipy.stats.bootstrap`` with one sample per stratum: scipy resamples every sample
+    independently, keeping its size, which is the stratified bootstrap; the statistic is
+    taken of the strata pooled. A stratum of one score is the same in every replicate (and
+    scipy refuses a sample of one), so it joins the pool as a constant.
 
     Parameters
     ----------
@@ -88,26 +100,41 @@ def stratified_bootstrap_ci(
     arrays = [a for a in arrays if a.size]
     if not arrays:
         return float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    values = np.empty(reps)
-    chunk = max(1, min(reps, 4_000_000 // max(1, sum(a.size for a in arrays))))
-    for start in range(0, reps, chunk):
-        r = min(chunk, reps - start)
-        parts = [a[rng.integers(0, a.size, size=(r, a.size))] for a in arrays]
-        sample = np.concatenate(parts, axis=1)
-        if statistic == "iqm":
-            values[start : start + r] = _iqm_rows(sample)
-        elif statistic == "mean":
-            values[start : start + r] = sample.mean(axis=1)
-        elif statistic == "median":
-            values[start : start + r] = np.median(sample, axis=1)
-        elif callable(statistic):
-            values[start : start + r] = [statistic(row) for row in sample]
-        else:
-            raise ValueError(f"unknown statistic {statistic!r}")
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.quantile(values, [alpha, 1.0 - alpha])
-    return float(low), float(high)
+    if callable(statistic):
+        fn: Callable[..., np.ndarray] = lambda a, axis: np.apply_along_axis(statistic, axis, a)  # noqa: E731
+    elif statistic in _STATISTICS:
+        fn = _STATISTICS[statistic]
+    else:
+        raise ValueError(f"unknown statistic {statistic!r}")
+    resampled = [i for i, a in enumerate(arrays) if a.size > 1]
+    if not resampled:  # nothing to resample: every replicate is the data itself
+        value = float(fn(np.concatenate(arrays), axis=-1))
+        return value, value
+
+    def pooled(*samples: np.ndarray, axis: int = -1) -> np.ndarray:
+        parts: list[np.ndarray] = list(arrays)
+        for i, sample in zip(resampled, samples, strict=True):
+            parts[i] = sample
+        batch = samples[0].shape[:-1]
+        parts = [np.broadcast_to(p, (*batch, p.shape[-1])) for p in parts]
+        return fn(np.concatenate(parts, axis=-1), axis=-1)
+
+    # Replicates in batches of at most ~4M resampled scores, as before: the batches draw
+    # their indices in the same order, so a batch size is part of the numbers.
+    batch = max(1, min(reps, 4_000_000 // max(1, sum(a.size for a in arrays))))
+    result = bootstrap(
+        [arrays[i] for i in resampled],
+        pooled,
+        n_resamples=reps,
+        batch=batch,
+        vectorized=True,
+        paired=False,
+        axis=-1,
+        confidence_level=confidence,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+    )
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
 def hierarchical_bootstrap_ci(
@@ -137,18 +164,15 @@ def hierarchical_bootstrap_ci(
     rng = np.random.default_rng(seed)
     values = np.empty(reps)
     chunk = max(1, min(reps, 4_000_000 // max(1, S * N)))
-    fn = {"iqm": _iqm_rows, "mean": lambda a: a.mean(axis=1), "median": None}
-    if statistic not in fn:
+    if statistic not in _STATISTICS:
         raise ValueError(f"unknown statistic {statistic!r}")
+    fn = _STATISTICS[statistic]
     for start in range(0, reps, chunk):
         r = min(chunk, reps - start)
         rows = rng.integers(0, S, size=(r, S))
         cols = rng.integers(0, N, size=(r, S, N))
         sample = x[rows[:, :, None], cols].reshape(r, S * N)
-        if statistic == "median":
-            values[start : start + r] = np.median(sample, axis=1)
-        else:
-            values[start : start + r] = fn[statistic](sample)
+        values[start : start + r] = fn(sample, axis=1)
     alpha = (1.0 - confidence) / 2.0
     low, high = np.quantile(values, [alpha, 1.0 - alpha])
     return float(low), float(high)
