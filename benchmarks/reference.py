@@ -21,10 +21,10 @@ these rules (stated again in the file it writes):
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from benchmarks.commands import on_store, results_parser
 from benchmarks.results import collect
 from benchmarks.suite import DEMONSTRATOR_PREFIX
 from benchmarks.verdict import reward_text
@@ -149,26 +149,21 @@ def build_reference(out: str | Path, note: str = "") -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.reference DIR --out FILE``: expectations from a measured run."""
-    p = argparse.ArgumentParser(
-        prog="python -m benchmarks.reference",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("results", metavar="DIR", help="a finished suite's output folder")
+    prog = "python -m benchmarks.reference"
+    p = results_parser(prog, __doc__, dest="results", help="a finished suite's output folder")
     p.add_argument("--out", required=True, metavar="FILE", help="the reference file to write")
     p.add_argument("--note", default="", help="a line for the header (machine, load, commit)")
     args = p.parse_args(argv)
-    if not (Path(args.results) / "results.sqlite").exists():
-        print(
-            f"python -m benchmarks.reference: no results store in {args.results}", file=sys.stderr
-        )
-        return 2
-    text = build_reference(args.results, args.note)
-    tmp = Path(args.out).with_suffix(".tmp")
-    tmp.write_text(text)
-    tmp.replace(args.out)
-    print(f"wrote {args.out}")
-    return 0
+
+    def write() -> int:
+        text = build_reference(args.results, args.note)
+        tmp = Path(args.out).with_suffix(".tmp")
+        tmp.write_text(text)
+        tmp.replace(args.out)
+        print(f"wrote {args.out}")
+        return 0
+
+    return on_store(prog, args.results, write)
 
 
 if __name__ == "__main__":

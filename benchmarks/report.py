@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 from string import Template
 
+from benchmarks.commands import on_store, results_parser
 from benchmarks.figures import make_figures
 from benchmarks.results import GroupResult, Results, collect
 from benchmarks.stats import DEFAULT_REPS
@@ -231,23 +232,16 @@ def _one_per_robot(res: Results) -> list[GroupResult]:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.report DIR [--no-figures]``: rewrite the report of DIR."""
-    import argparse
-
-    p = argparse.ArgumentParser(prog="python -m benchmarks.report", description=main.__doc__)
-    p.add_argument("out", metavar="DIR", help="a suite's output folder (holds results.sqlite)")
+    prog = "python -m benchmarks.report"
+    p = results_parser(prog, main.__doc__)
     p.add_argument("--no-figures", action="store_true")
     args = p.parse_args(argv)
-    if not (Path(args.out) / "results.sqlite").exists():
-        print(f"no results store in {args.out}", file=sys.stderr)
-        return 2
-    from robots import RobotError
 
-    try:
+    def report() -> int:
         print(write_report(args.out, figures=not args.no_figures))
-    except RobotError as exc:  # a damaged or foreign store: one line, exit 2
-        print(f"python -m benchmarks.report: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return 0
+
+    return on_store(prog, args.out, report)
 
 
 if __name__ == "__main__":

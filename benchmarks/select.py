@@ -20,7 +20,6 @@ A cell that diverged or failed counts as no success and as degenerate.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.commands import on_store, results_parser
 from benchmarks.store import ResultStore
 
 SUCCESS_RATE = 0.9
@@ -146,34 +146,25 @@ def markdown(rows: list[dict[str, Any]], ranking: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.select DIR``: rank a suite's variants on validation states."""
-    p = argparse.ArgumentParser(
-        prog="python -m benchmarks.select",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("out", metavar="DIR", help="a suite's output folder (holds results.sqlite)")
+    prog = "python -m benchmarks.select"
+    p = results_parser(prog, __doc__)
     p.add_argument("--method", default="rpcl")
     p.add_argument("--json", metavar="FILE", help="also write the rows and the ranking")
     args = p.parse_args(argv)
-    if not (Path(args.out) / "results.sqlite").exists():
-        print(f"python -m benchmarks.select: no results store in {args.out}", file=sys.stderr)
-        return 2
-    from robots import RobotError
 
-    try:
+    def select() -> int:
         rows = validation_rows(args.out, args.method)
-    except RobotError as exc:  # a damaged or foreign store: one line, exit 2
-        print(f"python -m benchmarks.select: error: {exc}", file=sys.stderr)
-        return 2
-    if not rows:
-        print(f"python -m benchmarks.select: no {args.method} cells in {args.out}", file=sys.stderr)
-        return 2
-    ranking = rank_variants(rows)
-    print(markdown(rows, ranking))
-    print(f"\nchosen by the rule: {ranking[0]['variant']}")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "ranking": ranking}, indent=1))
-    return 0
+        if not rows:
+            print(f"{prog}: no {args.method} cells in {args.out}", file=sys.stderr)
+            return 2
+        ranking = rank_variants(rows)
+        print(markdown(rows, ranking))
+        print(f"\nchosen by the rule: {ranking[0]['variant']}")
+        if args.json:
+            Path(args.json).write_text(json.dumps({"rows": rows, "ranking": ranking}, indent=1))
+        return 0
+
+    return on_store(prog, args.out, select)
 
 
 if __name__ == "__main__":
