@@ -229,7 +229,7 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
         result = evaluate(task, policy, cell.eval_states, policy_name=cell.method)
         return [_evaluation("final", result)], None
 
-    from rpcl.checkpoint import load_policy
+    from rpcl.checkpoint import CHECKPOINT_NAME, load_policy
     from rpcl.train import train_run
 
     overrides = _tuples(dict(cell.overrides))
@@ -245,20 +245,16 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
         checkpoint_every_s=cell.checkpoint_every_s,
         progress=False,
     )
-    evaluations = []
-    # "final": the checkpoint at the end of training. Any other checkpoint a trainer keeps
-    # (e.g. a best.pt) is evaluated on the same states under its own name.
-    checkpoints = {"final": run_dir / "checkpoint.pt"}
-    for path in sorted(run_dir.glob("*.pt")):
-        if path.name not in ("checkpoint.pt",) and not path.name.endswith(".tmp"):
-            checkpoints[path.stem] = path
-    for which, path in checkpoints.items():
-        policy = load_policy(path, task)
-        result = evaluate(task, policy, cell.eval_states, policy_name=f"{cell.method}:{which}")
-        evaluations.append(_evaluation(which, result))
+    # "final": the checkpoint at the end of training, the one checkpoint a run keeps
+    # (its snapshots are evaluated below, as snapshots).
+    final_path = run_dir / CHECKPOINT_NAME
+    result = evaluate(
+        task, load_policy(final_path, task), cell.eval_states, policy_name=f"{cell.method}:final"
+    )
+    evaluations = [_evaluation("final", result)]
     summary = {k: v for k, v in summary.items() if k != "config"}
     summary.update(curve_summary(run_dir / "curve.csv"))
-    summary["validation"] = validation_score(task, load_policy(checkpoints["final"], task))
+    summary["validation"] = validation_score(task, load_policy(final_path, task))
     t0 = time.perf_counter()
     snapshots = evaluate_snapshots(task, run_dir, cell, evaluations[0])
     summary["snapshots_evaluated"] = len(snapshots)
@@ -324,7 +320,7 @@ def evaluate_snapshots(task: Any, run_dir: Path, cell: Cell, final: Evaluation) 
     policy weights equal the final checkpoint's (the last one, usually) reuses the final
     evaluation instead of running it again.
     """
-    from rpcl.checkpoint import load_checkpoint, load_policy
+    from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, load_policy
     from rpcl.evaluation import evaluate
 
     folder = run_dir / SNAPSHOT_DIR
@@ -335,7 +331,7 @@ def evaluate_snapshots(task: Any, run_dir: Path, cell: Cell, final: Evaluation) 
     )
     if not paths:
         return []
-    final_state = load_checkpoint(run_dir / "checkpoint.pt")
+    final_state = load_checkpoint(run_dir / CHECKPOINT_NAME)
     final_learner = final_state.get("learner", final_state)
     out = []
     for episode, path in paths:

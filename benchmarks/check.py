@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.results import collect, demonstrator_scale, seed_stability
+from benchmarks.tabular import text_table
 
 SCORE_METRICS = ("mean", "median", "iqm", "iqm_low", "iqm_high", "min", "max")
 RATE_METRICS = ("win", "tie", "loss", "success_rate", "cap_share", "demo_cap_share")
@@ -251,11 +252,7 @@ def format_outcomes(outcomes: list[Outcome]) -> str:
             ]
         )
     header = ["", "expectation", "measured", "required", "detail"]
-    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip()]
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
-    return "\n".join(lines)
+    return text_table(header, rows)
 
 
 def check(

@@ -238,14 +238,7 @@ def collect(
                 f"{g.robot} {g.method} [{g.variant}]: evaluated on other initial states than "
                 f"the demonstrator; no paired win rate"
             )
-        g.stats = summarize(
-            g.scores,
-            demonstrator=demo,
-            higher_is_better=info.higher_is_better,
-            cap=info.score_cap,
-            success=g.success,
-            reps=reps,
-        )
+        g.stats = _statistics(g, info, demo, reps)
     return Results(out, suite, tasks, groups, failed, missing, notes, sessions, reps)
 
 
@@ -268,15 +261,23 @@ def subset(g: GroupResult, seeds: list[int], res: Results) -> GroupResult:
     info = res.tasks[g.robot]
     ref = res.group(g.robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
     demo = ref.scores if ref is not None and ref.initial_states == g.initial_states else None
-    sub.stats = summarize(
-        sub.scores,
-        demonstrator=demo,
+    sub.stats = _statistics(sub, info, demo, int(res.reps))
+    return sub
+
+
+def _statistics(
+    g: GroupResult, info: TaskInfo, demonstrator: np.ndarray | None, reps: int
+) -> dict[str, Any]:
+    """:func:`benchmarks.stats.summarize` of a group on its task (direction, score cap),
+    paired with the demonstrator's scores on the same states when given."""
+    return summarize(
+        g.scores,
+        demonstrator=demonstrator,
         higher_is_better=info.higher_is_better,
         cap=info.score_cap,
-        success=sub.success,
-        reps=int(res.reps),
+        success=g.success,
+        reps=reps,
     )
-    return sub
 
 
 # -- stability across training: final vs best snapshot -------------------------------------

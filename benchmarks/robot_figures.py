@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.plotting import pyplot, reward_grid, save_figure
+from benchmarks.tabular import markdown_table
 from rpcl.evaluation import EvaluationResult, evaluate
 
 DRONE_HEIGHTS = (0.01, 0.2, 0.8)  # the heights of the paper's Fig. 4
@@ -24,19 +25,23 @@ DRONE_HEIGHTS = (0.01, 0.2, 0.8)  # the heights of the paper's Fig. 4
 
 def landing_table(task: Any, results: dict[str, EvaluationResult]) -> str:
     """Markdown: mean landing position, per-axis std, spread and success per policy."""
-    lines = [
-        "| policy | episodes | success | mean landing (x, y) m | std (x, y) m | spread m |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
+    header = ["policy", "episodes", "success", "mean landing (x, y) m", "std (x, y) m", "spread m"]
+    rows = []
     for name, res in results.items():
         s = task.landing_summary(res.final_states)
         mx, my = s["mean_xy"]
         sx, sy = s["std_xy"]
-        lines.append(
-            f"| {name} | {res.n_episodes} | {np.mean(res.success):.1%} | "
-            f"({mx:+.3f}, {my:+.3f}) | ({sx:.3f}, {sy:.3f}) | {s['spread']:.3f} |"
+        rows.append(
+            [
+                name,
+                res.n_episodes,
+                f"{np.mean(res.success):.1%}",
+                f"({mx:+.3f}, {my:+.3f})",
+                f"({sx:.3f}, {sy:.3f})",
+                f"{s['spread']:.3f}",
+            ]
         )
-    return "\n".join(lines) + "\n"
+    return markdown_table(header, rows) + "\n"
 
 
 def landing_scatter(task: Any, results: dict[str, EvaluationResult], folder: Path) -> list[Path]:

@@ -29,6 +29,7 @@ import numpy as np
 
 from benchmarks.commands import on_store, results_parser
 from benchmarks.store import ResultStore
+from benchmarks.tabular import markdown_table
 
 SUCCESS_RATE = 0.9
 
@@ -119,29 +120,35 @@ def markdown(rows: list[dict[str, Any]], ranking: list[dict[str, Any]]) -> str:
     def num(x: Any, fmt: str = ".3g") -> str:
         return "–" if x is None else format(x, fmt)
 
-    lines = [
-        "| task | variant | seed | status | validation score | success | degenerate | "
-        "spread | saturated | rank corr |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+    cells = [
+        [
+            r["task"],
+            r["variant"],
+            r["seed"],
+            r["status"],
+            num(r["validation_score"]),
+            num(r["validation_success"], ".0%"),
+            "yes" if r["reward_degenerate"] else "no",
+            num(r["reward_spread"], ".2f"),
+            num(r["reward_saturated_frac"], ".0%"),
+            num(r["reward_rank_corr"], ".2f"),
+        ]
+        for r in rows
     ]
-    for r in rows:
-        lines.append(
-            f"| {r['task']} | {r['variant']} | {r['seed']} | {r['status']} | "
-            f"{num(r['validation_score'])} | {num(r['validation_success'], '.0%')} | "
-            f"{'yes' if r['reward_degenerate'] else 'no'} | {num(r['reward_spread'], '.2f')} | "
-            f"{num(r['reward_saturated_frac'], '.0%')} | {num(r['reward_rank_corr'], '.2f')} |"
-        )
-    lines += [
-        "",
-        "| rank | variant | successes | degenerate | mean score rank |",
-        "|---|---|---|---|---|",
+    ranks = [
+        [
+            i,
+            e["variant"],
+            f"{e['successes']} / {e['cells']}",
+            f"{e['degenerate']} / {e['cells']}",
+            f"{e['mean_rank']:.2f}",
+        ]
+        for i, e in enumerate(ranking, 1)
     ]
-    for i, e in enumerate(ranking, 1):
-        lines.append(
-            f"| {i} | {e['variant']} | {e['successes']} / {e['cells']} | "
-            f"{e['degenerate']} / {e['cells']} | {e['mean_rank']:.2f} |"
-        )
-    return "\n".join(lines)
+    header = ["task", "variant", "seed", "status", "validation score", "success", "degenerate"]
+    header += ["spread", "saturated", "rank corr"]
+    rank_header = ["rank", "variant", "successes", "degenerate", "mean score rank"]
+    return markdown_table(header, cells) + "\n\n" + markdown_table(rank_header, ranks)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,6 +16,7 @@ from benchmarks.results import GroupResult, Results
 from benchmarks.stats import hierarchical_bootstrap_ci
 from benchmarks.store import CellRecord
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
+from benchmarks.tabular import markdown_table
 
 # The RPCL row of a task: the configuration chosen on validation states, else the default.
 RPCL_VARIANTS = ("recommended", DEFAULT_VARIANT)
@@ -148,9 +149,7 @@ def verdict_markdown(res: Results) -> list[str]:
     lines = [
         "## Verdict",
         "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
-        *["| " + " | ".join(r) + " |" for r in rows],
+        markdown_table(header, rows),
         "",
         "Per task: RPCL's row (the `recommended` variant, chosen on validation states, where "
         "the suite has it; else the default) with its mean score. *win / tie / loss*: "

@@ -134,8 +134,8 @@ def throughput_figures(
     mountaincar_states: int = 1000,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Issue 14's figures: training throughput on the drone and the walker against raw
-    one-copy physics, the paper's budgets in wall time, and MountainCar's evaluation.
+    """Training throughput on the drone and the walker against raw one-copy physics, the
+    paper's budgets in wall time, and MountainCar's evaluation.
 
     ``runs`` maps a robot to ``(demonstrator, episodes, overrides)``; by default the
     paper's budgets (:data:`PAPER_RUNS`). A run at the paper's ``E`` and ``K`` is the

@@ -1,70 +1,21 @@
-"""The result store: one SQLite file (stdlib ``sqlite3``) per suite output folder.
-
-Keys are ``(robot, method, variant, seed, hash)`` where ``hash`` covers the cell's
-configuration and the package source (:meth:`benchmarks.suite.Cell.config_hash`). A cell is
-written in one transaction, and only once its result is complete: its row in ``cells`` and
-its evaluations (per-initial-state scores) appear together or not at all, so a suite killed
-at any moment (SIGINT, SIGKILL, power cut) never leaves a half-written cell, and a restart
-skips exactly the cells whose rows are there.
-
-Tables
-------
-``cells``
-    One row per finished cell: status ``done`` or ``failed`` (with the traceback, and in
-    ``failure_json`` what kind of failure the worker found: ``{"kind": "diverged",
-    "reason": "at episode N: ..."}`` or ``{"kind": "crashed"}``), the cell's definition,
-    the training summary, timing and the worker that ran it.
-``evaluations``
-    Per cell, one row per evaluated checkpoint (``which``: ``final`` for the checkpoint at
-    the end of training or a demonstrator's run; ``best`` and others are free for a trainer
-    that keeps more checkpoints): per-initial-state scores, lengths and success flags as
-    JSON arrays, in the order of the task's fixed evaluation set.
-``snapshots``
-    Per training cell, one row per policy snapshot the trainer left in
-    ``<run dir>/snapshots/episode-NNNNNN.pt`` (``rpcl.train.train_run`` keeps 10, evenly
-    spaced), evaluated on the same fixed states as the final policy: the training episode,
-    the mean / std / median score, the success rate and the per-state scores (JSON). They
-    are diagnostics of stability across training (final vs best policy), never used for
-    training or for choosing a policy.
-``sessions``
-    One row per ``rpcl bench`` invocation: command, suite text, machine, wall time. Status
-    ``running`` until it ends (``complete``, ``complete-with-failures``, ``interrupted``);
-    ``finished_at`` and the counts are updated after every stored result, so a session
-    killed mid-run keeps the time it worked, and the next session marks it ``killed``.
-
-Faults
-------
-Opening checks the file (SQLite's header, ``PRAGMA quick_check``, the store's tables and
-schema version): a zero-length, damaged or foreign file is refused with a
-:class:`StoreError` that names it and how to recover, and is never written to. Readers
-(``rpcl bench check``, the report) open it read-only and never change it. ``rpcl bench``
-holds :func:`lock_results_dir` on the results directory while it runs, so a second one on
-the same ``--out`` refuses, naming the process that holds it.
-
-Schema versions: 1 had no ``snapshots`` table; opening a version-1 store adds it (empty),
-so older results stay readable and simply have no snapshot scores. The nullable column
-``cells.failure_json`` came later within version 2: opening an older store for writing adds
-it, a reader that does not know it ignores it, and a failed row without it (written before
-it existed) is read as before: its training diverged when its traceback says so
-(:func:`divergence`).
-"""
+"""The result store itself: the schema and :class:`ResultStore` (writing cells and
+sessions in transactions, reading records)."""
 
 from __future__ import annotations
 
 import functools
 import json
-import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robots import RobotError
+from benchmarks.store.files import StoreConnection, StoreError, check_store_file, recovery_hint
+from benchmarks.store.records import CellRecord, Evaluation, Key, Snapshot
 
 STORE_NAME = "results.sqlite"
 SCHEMA_VERSION = 2
@@ -145,177 +96,8 @@ CREATE TABLE IF NOT EXISTS sessions (
 );
 """
 
-Key = tuple[str, str, str, int, str]
 
-
-# ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; <where the last
-# good checkpoint is>" when a loss or a parameter becomes non-finite.
-DIVERGED_MARK = "training diverged"
-
-
-def divergence(error: str | None) -> str | None:
-    """The reason a failed cell's training diverged (``"at episode N: ..."``), or None.
-
-    A diverged cell is a result (the method, read this way, blows up), not a crash: the
-    runner stores it as ``failed`` with the traceback, does not re-run it on resume, and the
-    tables show it as "diverged" with this reason. The worker marks it so in the record's
-    ``failure``; this reading of the text is for records stored before that mark existed
-    (:attr:`CellRecord.divergence`), and for the worker's own message.
-    """
-    if not error or DIVERGED_MARK not in error:
-        return None
-    lines = [ln for ln in error.strip().splitlines() if DIVERGED_MARK in ln]
-    line = lines[-1]
-    text = line[line.index(DIVERGED_MARK) + len(DIVERGED_MARK) :].strip()
-    # What follows the first ";" says where the last good checkpoint is: not a reason.
-    return text.split(";")[0].strip() or "non-finite values"
-
-
-@dataclass
-class Evaluation:
-    """Per-initial-state results of one evaluated checkpoint (or demonstrator)."""
-
-    which: str
-    initial_states: str
-    scores: np.ndarray
-    lengths: np.ndarray
-    success: np.ndarray
-    summary: dict[str, Any] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "which": self.which,
-            "initial_states": self.initial_states,
-            "scores": [float(s) for s in self.scores],
-            "lengths": [int(n) for n in self.lengths],
-            "success": [bool(s) for s in self.success],
-            "summary": self.summary,
-        }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> Evaluation:
-        return cls(
-            which=d["which"],
-            initial_states=d["initial_states"],
-            scores=np.asarray(d["scores"], dtype=np.float64),
-            lengths=np.asarray(d["lengths"], dtype=np.int64),
-            success=np.asarray(d["success"], dtype=bool),
-            summary=dict(d.get("summary") or {}),
-        )
-
-
-@dataclass
-class Snapshot:
-    """Evaluation of one policy snapshot taken during training (at ``episode``)."""
-
-    episode: int
-    initial_states: str
-    scores: np.ndarray
-    success: np.ndarray | None = None
-    summary: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def mean(self) -> float:
-        return float(np.mean(self.scores))
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "episode": int(self.episode),
-            "initial_states": self.initial_states,
-            "scores": [float(s) for s in self.scores],
-            "success": None if self.success is None else [bool(s) for s in self.success],
-            "summary": self.summary,
-        }
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> Snapshot:
-        success = d.get("success")
-        return cls(
-            episode=int(d["episode"]),
-            initial_states=d["initial_states"],
-            scores=np.asarray(d["scores"], dtype=np.float64),
-            success=None if success is None else np.asarray(success, dtype=bool),
-            summary=dict(d.get("summary") or {}),
-        )
-
-
-@dataclass
-class CellRecord:
-    """One stored cell (a row of ``cells`` with its evaluations)."""
-
-    robot: str
-    method: str
-    variant: str
-    seed: int
-    hash: str
-    cell_id: str
-    kind: str
-    status: str
-    cell: dict[str, Any]
-    train: dict[str, Any] | None
-    worker: dict[str, Any] | None
-    error: str | None
-    run_dir: str | None
-    wall_time_s: float | None
-    finished_at: float
-    session: int | None
-    evaluations: dict[str, Evaluation] = field(default_factory=dict)
-    snapshots: list[Snapshot] = field(default_factory=list)  # by episode
-    failure: dict[str, Any] | None = None  # the worker's kind of failure; None: not recorded
-
-    @property
-    def key(self) -> Key:
-        return (self.robot, self.method, self.variant, self.seed, self.hash)
-
-    @property
-    def final(self) -> Evaluation | None:
-        return self.evaluations.get("final")
-
-    @property
-    def divergence(self) -> str | None:
-        """Why this failed cell's training diverged (``"at episode N: ..."``), or None.
-
-        From the failure kind the worker stored; a failed record stored before there was one
-        is read from its traceback, as it always was.
-        """
-        if self.failure is None:
-            return divergence(self.error) if self.status == "failed" else None
-        return self.failure.get("reason") if self.failure.get("kind") == "diverged" else None
-
-
-class StoreError(RobotError):
-    """A result store that cannot be used: damaged, foreign, locked or missing. The message
-    names the file and how to recover."""
-
-
-SQLITE_HEADER = b"SQLite format 3\x00"
-PID_NAME = ".rpcl-bench.pid"  # who holds the lock of a results directory
 _TABLES = ("meta", "cells", "evaluations")  # every version has these
-
-
-def _recover(path: Path) -> str:
-    return (
-        f"it is never overwritten: move it aside (mv {path} {path}.broken) to start a new "
-        "store, or restore it from a backup"
-    )
-
-
-def _check_file(path: Path) -> None:
-    """Refuse a file that cannot be a store before SQLite touches it (a zero-length file
-    would otherwise be taken for an empty store, and a foreign one overwritten)."""
-    if not path.is_file():
-        raise StoreError(f"result store {path} is not a file")
-    size = path.stat().st_size
-    if size == 0:
-        raise StoreError(
-            f"result store {path} is empty (0 bytes): truncated, or not a store; {_recover(path)}"
-        )
-    with path.open("rb") as fh:
-        header = fh.read(len(SQLITE_HEADER))
-    if header != SQLITE_HEADER:
-        raise StoreError(
-            f"{path} is not an SQLite database (damaged, or another kind of file); {_recover(path)}"
-        )
 
 
 def _reading(method: Callable[..., Any]) -> Callable[..., Any]:
@@ -331,57 +113,10 @@ def _reading(method: Callable[..., Any]) -> Callable[..., Any]:
                 raise
             raise StoreError(
                 f"result store {self.path} holds a damaged record ({type(exc).__name__}: "
-                f"{' '.join(str(exc).split())[:120]}); {_recover(self.path)}"
+                f"{' '.join(str(exc).split())[:120]}); {recovery_hint(self.path)}"
             ) from None
 
     return read
-
-
-class _Connection:
-    """A ``sqlite3`` connection whose errors are :class:`StoreError` naming the file (also
-    those met while fetching rows, e.g. text that is not UTF-8 in a damaged page)."""
-
-    def __init__(self, conn: sqlite3.Connection, path: Path) -> None:
-        self.conn = conn
-        self.path = path
-
-    def error(self, exc: Exception) -> StoreError:
-        text = str(exc)
-        operational = isinstance(exc, sqlite3.OperationalError)
-        if operational and not ("malformed" in text or "not a database" in text):
-            # locked, read-only, out of disk: the file is not at fault
-            return StoreError(f"result store {self.path}: {text}")
-        return StoreError(f"result store {self.path} is damaged ({text}); {_recover(self.path)}")
-
-    def execute(self, sql: str, args: tuple | list = ()) -> _Cursor:
-        try:
-            return _Cursor(self.conn.execute(sql, args), self)
-        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
-            raise self.error(exc) from None
-
-    def close(self) -> None:
-        self.conn.close()
-
-
-class _Cursor:
-    """The rows of one statement, fetched under :class:`_Connection`'s error handling."""
-
-    def __init__(self, cursor: sqlite3.Cursor, conn: _Connection) -> None:
-        self.cursor = cursor
-        self.conn = conn
-        self.lastrowid = cursor.lastrowid
-
-    def fetchone(self) -> Any:
-        try:
-            return self.cursor.fetchone()
-        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
-            raise self.conn.error(exc) from None
-
-    def fetchall(self) -> list[Any]:
-        try:
-            return self.cursor.fetchall()
-        except (sqlite3.DatabaseError, UnicodeDecodeError) as exc:
-            raise self.conn.error(exc) from None
 
 
 class ResultStore:
@@ -407,7 +142,7 @@ class ResultStore:
         self.readonly = readonly
         exists = path.exists()
         if exists:
-            _check_file(path)
+            check_store_file(path)
         elif readonly:
             raise StoreError(f"no result store at {path} (run `rpcl bench` first)")
         else:
@@ -424,7 +159,7 @@ class ResultStore:
         except sqlite3.Error as exc:
             raise StoreError(f"cannot open result store {path}: {exc}") from None
         raw.row_factory = sqlite3.Row
-        self._conn = _Connection(raw, path)
+        self._conn = StoreConnection(raw, path)
         try:
             if exists:
                 self._check_content()
@@ -462,21 +197,21 @@ class ResultStore:
             raise StoreError(
                 f"result store {path} is damaged (integrity check: "
                 f"{str(problems[0]).splitlines()[0]}); "
-                f"{_recover(path)}"
+                f"{recovery_hint(path)}"
             )
         tables = self._table_names()
         missing = [t for t in _TABLES if t not in tables]
         if missing:
             raise StoreError(
                 f"{path} is an SQLite file but not an rpcl-bench result store (no table "
-                f"{', '.join(missing)}); {_recover(path)}"
+                f"{', '.join(missing)}); {recovery_hint(path)}"
             )
         row = self._conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
         version = row[0] if row else None
         if version not in ("1", str(SCHEMA_VERSION)):
             raise StoreError(
                 f"result store {path} has schema_version {version!r}; this rpcl-bench reads "
-                f"1 and {SCHEMA_VERSION} (a newer version wrote it?); {_recover(path)}"
+                f"1 and {SCHEMA_VERSION} (a newer version wrote it?); {recovery_hint(path)}"
             )
 
     def close(self) -> None:
@@ -780,58 +515,3 @@ class ResultStore:
                 else None
             ),
         )
-
-
-@contextmanager
-def lock_results_dir(out: str | Path) -> Iterator[Path]:
-    """Hold an advisory lock on a results directory for as long as the block runs.
-
-    ``rpcl bench`` takes it before opening the store, so a second ``rpcl bench`` on the
-    same ``--out`` refuses at once, naming the process that holds it. The lock is an
-    ``flock`` on the directory itself, so it goes with the process (a killed session never
-    leaves it held); the holder's PID is written to ``<out>/.rpcl-bench.pid`` while it
-    holds the lock, and the file is removed when it lets go.
-
-    Parameters
-    ----------
-    out
-        The results directory (created if missing).
-
-    Returns
-    -------
-    Iterator[Path]
-        The PID file, while the lock is held.
-
-    Raises
-    ------
-    StoreError
-        Another process holds the lock.
-    """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    pid_file = out / PID_NAME
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        yield pid_file
-        return
-    fd = os.open(out, os.O_RDONLY)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            try:
-                holder = pid_file.read_text().strip() or "unknown"
-            except OSError:
-                holder = "unknown"
-            raise StoreError(
-                f"results directory {out} is in use by another rpcl bench (PID {holder}); "
-                "wait for it to finish or stop it, or use another --out"
-            ) from None
-        pid_file.write_text(f"{os.getpid()}\n")
-        try:
-            yield pid_file
-        finally:
-            pid_file.unlink(missing_ok=True)
-    finally:
-        os.close(fd)
