@@ -102,7 +102,7 @@ def test_store_keeps_snapshots_and_opens_a_version_1_store(tmp_path):
     old = tmp_path / "old"
     old.mkdir()
     with sqlite3.connect(old / "results.sqlite") as conn:
-        from benchmarks import store as store_module
+        from benchmarks.store import database as store_module
 
         schema = store_module._SCHEMA.split("CREATE TABLE IF NOT EXISTS snapshots")[0]
         conn.executescript(schema)
