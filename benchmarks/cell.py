@@ -33,7 +33,6 @@ FAULT_ENV = "RPCL_BENCH_FAULT"  # fault injection for tests: "crash:<glob>" or "
 WORKER_LOG = "worker.log"
 
 
-# -- inside the worker ----------------------------------------------------------------------
 def _watch_parent(parent: int, interval: float = 0.5) -> None:
     """Exit this worker as soon as its parent (the suite) is gone."""
 

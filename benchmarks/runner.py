@@ -1,24 +1,18 @@
 """Run a suite's cells, each in its own process, and store each result as it completes.
 
-Backends
---------
-``local`` (default)
-    A :class:`concurrent.futures.ProcessPoolExecutor` with the *spawn* context and ``W``
-    workers; every cell gets a fresh process (``max_tasks_per_child=1``).
-``ray``
-    ``ray.init()`` on this machine (``num_cpus=W``), or the cluster at ``--address`` /
-    ``RAY_ADDRESS``; one task per cell. Run directories must then be on a file system
-    every node sees.
-
-Both call the same :func:`run_cell`, which sets one thread for torch and BLAS, so the same
-seeds give the same numbers whichever backend runs them.
+This module is the suite process's side: the jobs (cell, store key, run directory), the
+session in the store, the order of the cells (training first, longest first), storing each
+result in one transaction, the report at the end. What runs the jobs is
+:mod:`benchmarks.backends` (a spawn process pool or Ray); what runs inside a worker is
+:mod:`benchmarks.cell` (:func:`benchmarks.cell.run_cell`, on every backend); the live view is
+:mod:`benchmarks.progress`.
 
 Failures
 --------
-An exception in a cell is caught in the worker and stored with its traceback. A worker
-process that dies (a segfault, the out-of-memory killer) breaks the local pool; the cells
-that were in flight are then re-run one at a time, so the one that kills its process is
-identified and stored as failed with the tail of its log, and the others complete.
+An exception in a cell is caught in the worker and stored with its traceback and its kind
+(a training that diverged is a result, not re-run on resume; anything else is retried on the
+next run). A worker process that dies is found by the local backend and stored as failed
+with the tail of its log.
 
 Interruption and resume
 -----------------------
@@ -72,7 +66,6 @@ class RunStats:
     )  # label, error, why diverged
 
 
-# -- in the suite process -------------------------------------------------------------------
 def machine_info() -> dict[str, Any]:
     """CPU count, platform and package versions (for the report)."""
     from importlib.metadata import PackageNotFoundError, version

@@ -198,9 +198,6 @@ def source_hash(root: Path | None = None, packages: tuple[str, ...] = SOURCE_PAC
     return h.hexdigest()[:16]
 
 
-# -- parsing --------------------------------------------------------------------------------
-
-
 def robot_entry(suite: Suite, task_id: str) -> RobotEntry | None:
     """The ``[[robot]]`` block of ``task_id`` in ``suite``."""
     for entry in suite.robots:

@@ -74,7 +74,7 @@ def win_text(g: GroupResult) -> str:
     return f"{pct_text(s['win'])} / {pct_text(s['tie'])} / {pct_text(s['loss'])}"
 
 
-# -- the tables -----------------------------------------------------------------------------
+# -- notes and rows the tables share ---------------------------------------------------------
 def demonstrator_notes(res: Results, robots: list[str]) -> list[str]:
     """Which demonstrator each task is measured against, and its share of capped states."""
     notes = []
