@@ -85,7 +85,7 @@ def test_feed_forward_is_the_static_inverse_dynamics(task):
         wrench, *_ = np.linalg.lstsq(J.T, g - out["ff"][i], rcond=None)
         np.testing.assert_allclose(J.T @ wrench + out["ff"][i], g, atol=1e-9)
         np.testing.assert_allclose(out["ff"][i, :3], 0.0, atol=1e-9)
-        swing = [6, 7, 8] if stance[i] == RIGHT else [3, 4, 5]
+        swing = task.legs[1 - stance[i]]  # (hip, knee, ankle) of the swinging leg
         np.testing.assert_allclose(out["ff"][i, swing], g[swing], atol=1e-12)
         assert wrench[1] == pytest.approx(
             pm.gravity.linear[2] * -sum(pm.inertias[j].mass for j in range(pm.njoints)), rel=1e-9
