@@ -299,6 +299,12 @@ def check_config_values(values: dict[str, Any]) -> dict[str, Any]:
         raise ConfigError(str(exc)) from None
 
 
+# Options that are gone but that stored configurations (checkpoints, config.json of runs made
+# before) still hold: each had one value, the behaviour that remains, so holding that value
+# is dropped and the run still loads; any other value stays an unknown key.
+RETIRED_OPTIONS: dict[str, Any] = {"s0": "sample"}
+
+
 def make_config(values: dict[str, Any]) -> RPCLConfig:
     """An :class:`RPCLConfig` from ``{field: value}``, types and ranges checked.
 
@@ -307,6 +313,9 @@ def make_config(values: dict[str, Any]) -> RPCLConfig:
     ConfigError
         An unknown key, a value of the wrong type or out of range (the first, by name).
     """
+    values = {
+        k: v for k, v in values.items() if not (k in RETIRED_OPTIONS and v == RETIRED_OPTIONS[k])
+    }
     return RPCLConfig(**check_config_values(values))
 
 
