@@ -18,9 +18,8 @@ What comes from the model (walker.xml through Pinocchio, never typed in):
 * the foot heights, ankle positions and centre of mass the state machine and the balance
   feedback read (Pinocchio kinematics, foot capsule geometry from the MJCF);
 * joint-limit-bounded target ranges and actuator limits (MJCF joint ranges, gears);
-* all targets, gains and feedback coefficients: optimised by CMA-ES (the ``cma`` package,
-  N. Hansen's reference implementation, in the unit box of :func:`to_unit`) on batched
-  MuJoCo rollouts of the same model from training initial states
+* all targets, gains and feedback coefficients: optimised by CMA-ES (:mod:`controllers.
+  walker_cmaes`) on batched MuJoCo rollouts of the same model from training initial states
   (never the evaluation set), for a target speed, survival and low effort. The published
   SIMBICON walking parameters (Yin et al. 2007, Table 1) give the starting point.
 
@@ -41,10 +40,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cma
 import numpy as np
 
 from controllers.base import Demonstrator
+from controllers.walker_cmaes import CMAES
 from robots import RobotError, Task
 
 ARTIFACT = Path(__file__).with_name("artifacts") / "walker_gait.json"
@@ -460,25 +459,17 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
     history = []
     for stage, (n_states, generations, sigma) in enumerate(settings["stages"]):
         states = task.sample_initial_states(rng, n_states)
-        es = cma.CMAEvolutionStrategy(
-            to_unit(task, best),
-            sigma,
-            {
-                "popsize": settings["population"],
-                "bounds": [0.0, 1.0],  # the unit box: every parameter stays inside its range
-                "seed": settings["seed"] + 1,  # cma draws a seed from the clock for 0
-                "verbose": -9,
-            },
-        )
-        es.inject([to_unit(task, best)])  # evaluate the starting point too
+        es = CMAES(to_unit(task, best), sigma, settings["population"], seed=settings["seed"])
         best_cost = np.inf
         candidates = [best]
         for gen in range(generations):
-            unit = np.array(es.ask())
+            unit = es.ask()
+            if gen == 0:
+                unit[0] = es.mean  # evaluate the starting point too
             values = from_unit(task, unit)
             metrics = rollout(task, values, states, settings["horizon_steps"])
             cost = gait_cost(task, metrics, settings)
-            es.tell(list(unit), cost.tolist())
+            es.tell(unit, cost)
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost, stage_best = float(cost[i]), values[i]
@@ -491,8 +482,7 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
                 f"alive {alive:.2f}  speed {speed:.2f} m/s  sigma {es.sigma:.3f}  "
                 f"{time.perf_counter() - start:.0f} s"
             )
-        # The mean of the search distribution, mapped into the box (cma's phenotype).
-        candidates = [stage_best, from_unit(task, np.asarray(es.result.xfavorite))]
+        candidates = [stage_best, from_unit(task, es.mean)]
         # Keep whichever of the stage's best and the final mean does better on fresh states.
         check = task.sample_initial_states(rng, settings["validation_states"])
         metrics = rollout(task, np.array(candidates), check, settings["horizon_steps"])
@@ -508,7 +498,6 @@ def optimise(task: Task, settings: dict[str, Any] | None = None, log: Any = None
         "validation_cost": float(cost.min()),
         "cost_history": [round(c, 4) for c in history],
         "optimisation_seconds": round(time.perf_counter() - start, 1),
-        "optimiser": f"cma {cma.__version__}",
     }
 
 
