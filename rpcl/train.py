@@ -28,7 +28,7 @@ from rpcl.checkpoint import (
     save_checkpoint,
     save_snapshot,
 )
-from rpcl.config import ConfigError, RPCLConfig, default_config
+from rpcl.config import RETIRED_OPTIONS, ConfigError, RPCLConfig, default_config
 from rpcl.demonstrations import demonstration_provenance
 from rpcl.diagnostics import (
     PROBE_SIZE,
@@ -338,10 +338,14 @@ def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[st
 
 
 def _same_run(saved: dict[str, Any], meta: dict[str, Any]) -> bool:
-    """Same run up to its length: E may grow on resume, nothing else may change."""
+    """Same run up to its length: E may grow on resume, nothing else may change (a retired
+    option held at its one value, :data:`rpcl.config.RETIRED_OPTIONS`, is no change)."""
+
+    def kept(k: str, v: Any) -> bool:
+        return k != "episodes" and not (k in RETIRED_OPTIONS and v == RETIRED_OPTIONS[k])
 
     def key(m: dict[str, Any]) -> dict[str, Any]:
-        return {**m, "config": {k: v for k, v in m.get("config", {}).items() if k != "episodes"}}
+        return {**m, "config": {k: v for k, v in m.get("config", {}).items() if kept(k, v)}}
 
     return key(saved) == key(meta)
 

@@ -168,6 +168,22 @@ def test_every_reader_refuses_a_payload(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == before
 
 
+def test_a_run_saved_before_an_option_was_retired_resumes(tmp_path):
+    """A checkpoint whose configuration holds ``s0 = "sample"`` (the retired option's one
+    value) is the same run: it resumes."""
+    from rpcl.checkpoint import save_checkpoint
+    from rpcl.train import train_run
+
+    out = tmp_path / "run"
+    train_run("cartpole", method="ac-env", episodes=2, out=out, progress=False)
+    saved = load_checkpoint(out / "checkpoint.pt")
+    saved["meta"]["config"]["s0"] = "sample"
+    save_checkpoint(out / "checkpoint.pt", saved)
+    assert (
+        train_run("cartpole", method="ac-env", episodes=3, out=out, progress=False)["episodes"] == 3
+    )
+
+
 # -- fuzz -----------------------------------------------------------------------------------
 _FUZZ = settings(max_examples=150)  # the conftest profile: derandomized
 
