@@ -128,6 +128,18 @@ def test_presets_parse_and_expand():
     assert {c.episodes for c in carts if c.method == "rpcl"} == {5000}
 
 
+def test_quick_preset_runs_the_papers_budgets():
+    """The quick preset trains at the paper's budgets E (as the paper preset states them) and
+    the walker with the paper's K = 200; only seeds, methods and evaluation states are cut."""
+    paper_e = {c.robot: c.episodes for c in expand(load_suite("paper")).cells if c.method == "rpcl"}
+    quick = [c for c in expand(load_suite("quick")).cells if c.method in ("rpcl", "ac-env")]
+    assert quick
+    for cell in quick:
+        assert cell.episodes == paper_e[cell.robot], cell.label
+        if cell.robot == "walker":
+            assert cell.config["reward_steps"] == 200, cell.label
+
+
 def test_preset_path_and_unknown(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text(SUITE)
