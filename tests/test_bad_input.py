@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import strip_block
+from tests.conftest import strip_block
 
 from robots import RobotError, load_task
 from robots.cartpole.task import CartPole

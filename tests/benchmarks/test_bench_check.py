@@ -140,7 +140,7 @@ def test_report_from_a_store(tmp_path):
 
 
 def test_shipped_reference_parses():
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "reference" / "quick.toml"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "reference" / "quick.toml"
     meta, expectations = load_reference(path)
     assert meta["results"] == "results/quick"
     assert len(expectations) >= 10

@@ -10,7 +10,7 @@ import pytest
 from robots import load_task, robot_classes, testing
 from robots.cartpole.task import CartPole
 
-PLUGIN = Path(__file__).with_name("plugin_robot")
+PLUGIN = Path(__file__).parents[1] / "plugin_robot"
 
 
 @pytest.mark.parametrize("name", sorted(robot_classes()))

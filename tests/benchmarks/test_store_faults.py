@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_bench_check import fake_store, write_reference
+from tests.benchmarks.test_bench_check import fake_store, write_reference
 
 from benchmarks.report import main as report_main
 from benchmarks.store import STORE_NAME, ResultStore, StoreError, lock_results_dir
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 TINY_SUITE = """
 name = "tiny"

@@ -16,7 +16,7 @@ from robots import RobotError, load_task, testing
 from robots.cartpole.task import CartPole
 from rpcl.evaluation import rollout
 
-PLUGIN = Path(__file__).with_name("plugin_robot")
+PLUGIN = Path(__file__).parents[1] / "plugin_robot"
 
 # The gain of the cart-pole LQR as first derived (Pinocchio model, 20 ms, Bryson weights);
 # the generic lqr must reproduce it.

@@ -22,7 +22,7 @@ def test_model_comes_from_dm_control_and_is_not_copied(task):
     path = dm_control_walker_xml()
     assert path.is_file() and "dm_control" in path.parts
     assert task.model_path == path
-    assert not list(Path(__file__).parents[1].joinpath("robots", "walker").glob("*.xml"))
+    assert not list(Path(__file__).parents[2].joinpath("robots", "walker").glob("*.xml"))
     assert [task.model.joint(i).name for i in range(task.model.njnt)] == list(JOINTS)
     assert load_task("walker").name == "walker"
 

@@ -14,7 +14,7 @@ from rpcl import envs
 
 NO_GL = envs.rendering_problem()
 needs_gl = pytest.mark.skipif(NO_GL is not None, reason=f"no GL backend here: {NO_GL}")
-PLUGIN = Path(__file__).with_name("plugin_robot")
+PLUGIN = Path(__file__).parents[1] / "plugin_robot"
 
 
 @pytest.fixture

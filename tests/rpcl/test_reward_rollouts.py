@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.stats import chi2_contingency
-from test_learner import Alternate, PointTask, small_config
+from tests.rpcl.test_learner import Alternate, PointTask, small_config
 
 from controllers import load_demonstrator
 from robots import load_task

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
-from test_learner import Alternate, PointSim, PointTask, small_config
+from tests.rpcl.test_learner import Alternate, PointSim, PointTask, small_config
 
 import rpcl.envs  # noqa: F401  (registers the gymnasium ids)
 from robots import RobotError, load_task
