@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -73,10 +72,3 @@ def cartpole_mjcf(tmp_path: Path) -> Callable[[Callable[[str], str]], Path]:
         return path
 
     return write
-
-
-def strip_block(xml: str, tag: str) -> str:
-    """Remove the ``<tag> ... </tag>`` block from an MJCF text."""
-    out, n = re.subn(rf"<{tag}>.*?</{tag}>", "", xml, flags=re.S)
-    assert n == 1, f"no <{tag}> block"
-    return out

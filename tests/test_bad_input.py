@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.conftest import strip_block
 
 from robots import RobotError, load_task
 from robots.cartpole.task import CartPole
 from rpcl.evaluation import rollout
+from tests.helpers import strip_block
 
 
 # -- models -------------------------------------------------------------------------------

@@ -2,86 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from benchmarks.check import CheckError, check, format_outcomes, load_reference
 from benchmarks.report import write_report
-from benchmarks.store import Evaluation, ResultStore
-
-REFERENCE = """
-[meta]
-description = "test"
-
-[[expect]]
-robot = "cartpole"
-method = "rpcl"
-metric = "mean"
-op = "no-worse"
-value_of = "demonstrator:lqr-paper"
-
-[[expect]]
-robot = "cartpole"
-method = "rpcl"
-metric = "iqm"
-reference = 1000.0
-min_ratio = 0.95
-
-[[expect]]
-robot = "cartpole"
-method = "rpcl"
-metric = "win"
-op = ">="
-value = 0.3
-
-[[expect]]
-robot = "*"
-metric = "failed"
-op = "=="
-value = 0
-"""
-
-
-def _ev(scores: np.ndarray) -> Evaluation:
-    return Evaluation(
-        which="final",
-        initial_states="states-hash",
-        scores=scores,
-        lengths=scores.astype(int),
-        success=scores >= 1000,
-        summary={"higher_is_better": True},
-    )
-
-
-def fake_store(out: Path, rpcl_scores: list[np.ndarray]) -> None:
-    """A store as a suite would leave it: a demonstrator and two RPCL seeds, 10 states."""
-    demo = np.array([1000.0, 1000, 500, 600, 700, 1000, 800, 900, 1000, 400])
-    with ResultStore(out) as store:
-        store.write_cell(
-            key=("cartpole", "demonstrator:lqr-paper", "default", 0, "h"),
-            cell_id="demo",
-            kind="demonstrator",
-            status="done",
-            cell={"demonstrator": "lqr-paper"},
-            evaluations=[_ev(demo)],
-        )
-        for seed, scores in enumerate(rpcl_scores):
-            store.write_cell(
-                key=("cartpole", "rpcl", "default", seed, "h"),
-                cell_id=f"rpcl{seed}",
-                kind="train",
-                status="done",
-                cell={"demonstrator": "lqr-paper", "config": {"gammas": [0.9, 0.995]}},
-                evaluations=[_ev(scores)],
-            )
-
-
-def write_reference(tmp_path: Path) -> Path:
-    path = tmp_path / "reference.toml"
-    path.write_text(REFERENCE)
-    return path
+from tests.helpers import REPO_ROOT, fake_store, write_reference
 
 
 def test_check_passes_on_good_results(tmp_path, run_cli):
@@ -140,7 +66,7 @@ def test_report_from_a_store(tmp_path):
 
 
 def test_shipped_reference_parses():
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "reference" / "quick.toml"
+    path = REPO_ROOT / "benchmarks" / "reference" / "quick.toml"
     meta, expectations = load_reference(path)
     assert meta["results"] == "results/quick"
     assert len(expectations) >= 10

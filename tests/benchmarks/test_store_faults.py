@@ -16,12 +16,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tests.benchmarks.test_bench_check import fake_store, write_reference
 
 from benchmarks.report import main as report_main
 from benchmarks.store import STORE_NAME, ResultStore, StoreError, lock_results_dir
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.helpers import REPO_ROOT, fake_store, write_reference
 
 TINY_SUITE = """
 name = "tiny"
@@ -167,8 +165,8 @@ def test_a_second_bench_on_the_same_out_refuses_naming_the_holder(tmp_path, run_
             "    print('locked', flush=True); time.sleep(60)",
             str(out),
         ],
-        cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        cwd=REPO_ROOT,
+        env={**os.environ, "PYTHONPATH": str(REPO_ROOT)},
         stdout=subprocess.PIPE,
         text=True,
     )

@@ -15,8 +15,7 @@ from controllers.mpc import MPC
 from robots import RobotError, load_task, testing
 from robots.cartpole.task import CartPole
 from rpcl.evaluation import rollout
-
-PLUGIN = Path(__file__).parents[1] / "plugin_robot"
+from tests.helpers import PLUGIN_ROBOT
 
 # The gain of the cart-pole LQR as first derived (Pinocchio model, 20 ms, Bryson weights);
 # the generic lqr must reproduce it.
@@ -26,7 +25,7 @@ CARTPOLE_K = [-0.3262099378642795, -8.434746794851149, -1.0500964260319066, -2.1
 @pytest.fixture
 def double_pendulum(tmp_path: Path):
     """The double pendulum of tests/plugin_robot, plugged in as an installed distribution."""
-    with testing.temporary_distribution(PLUGIN, tmp_path / "site"):
+    with testing.temporary_distribution(PLUGIN_ROBOT, tmp_path / "site"):
         yield load_task("double-pendulum")
 
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from robots import RobotError, check_robot, load_task, robot_classes, robot_problems, testing
+from tests.helpers import PLUGIN_ROBOT, REPO_ROOT
 
-PLUGIN = Path(__file__).parents[1] / "plugin_robot"
 PACKAGE = "rpcl_double_pendulum"
 BUILT_IN = {"cartpole", "crazyflie", "mountaincar", "walker"}
 
@@ -41,7 +41,7 @@ def plugin(tmp_path: Path) -> Iterator[Callable[..., Path]]:
         nonlocal count
         count += 1
         root = tmp_path / f"src{count}"
-        shutil.copytree(PLUGIN / PACKAGE, root / package)
+        shutil.copytree(PLUGIN_ROBOT / PACKAGE, root / package)
         task = root / package / "task.py"
         task.write_text(edit(task.read_text()))
         if pyproject:
@@ -106,7 +106,7 @@ def test_import_rpcl_survives_a_broken_plugin(plugin, tmp_path: Path) -> None:
     root = plugin("dp_broken", edit=lambda s: s + "\nraise ImportError('half-written plug-in')\n")
     site = next(tmp_path.glob("site*"))
     code = "import rpcl, robots; print(sorted(robots.robot_classes()))"
-    env = {"PYTHONPATH": f"{root}:{site}:{Path(__file__).parents[2]}", "PATH": "/usr/bin"}
+    env = {"PYTHONPATH": f"{root}:{site}:{REPO_ROOT}", "PATH": "/usr/bin"}
     done = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False
     )

@@ -9,8 +9,7 @@ import pytest
 
 from robots import load_task, robot_classes, testing
 from robots.cartpole.task import CartPole
-
-PLUGIN = Path(__file__).parents[1] / "plugin_robot"
+from tests.helpers import PLUGIN_ROBOT
 
 
 @pytest.mark.parametrize("name", sorted(robot_classes()))
@@ -40,7 +39,7 @@ def test_the_helpers_fail_on_a_broken_robot(cartpole_mjcf, tmp_path: Path) -> No
 
 
 def test_a_robot_outside_robots_passes_every_check(tmp_path: Path) -> None:
-    with testing.temporary_distribution(PLUGIN, tmp_path / "site"):
+    with testing.temporary_distribution(PLUGIN_ROBOT, tmp_path / "site"):
         digest = testing.check_robot_passes("double-pendulum", tmp_path)
     assert digest == "f0b8149fb1820a6c"
     assert "double-pendulum" not in robot_classes()  # gone with the distribution

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -11,6 +9,7 @@ import pytest
 
 from robots import load_task
 from robots.walker.task import JOINTS, Walker, dm_control_walker_xml
+from tests.helpers import REPO_ROOT
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +21,7 @@ def test_model_comes_from_dm_control_and_is_not_copied(task):
     path = dm_control_walker_xml()
     assert path.is_file() and "dm_control" in path.parts
     assert task.model_path == path
-    assert not list(Path(__file__).parents[2].joinpath("robots", "walker").glob("*.xml"))
+    assert not list(REPO_ROOT.joinpath("robots", "walker").glob("*.xml"))
     assert [task.model.joint(i).name for i in range(task.model.njnt)] == list(JOINTS)
     assert load_task("walker").name == "walker"
 

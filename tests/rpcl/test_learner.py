@@ -8,69 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-from robots import ActionSpec, RobotError, Simulator, StepResult, Task, load_task
+from robots import RobotError, load_task
 from rpcl.config import default_config
 from rpcl.learner import RPCL, NonFiniteError, Trajectory
 from rpcl.sources import OnlineDemonstrations
 from rpcl.utility import fibonacci, stereo_utility
-
-
-class PointSim(Simulator):
-    def __init__(self, batch_size: int) -> None:
-        self.batch_size = batch_size
-        self.state = np.zeros((batch_size, 1))
-
-    def get_state(self) -> np.ndarray:
-        return self.state.copy()
-
-    def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
-        if rows is None:
-            self.state[:] = state
-        else:
-            self.state[rows] = state[rows]
-
-
-class PointTask(Task):
-    """A 1-D walk of at most 5 steps: push left/right by 0.1, fail beyond |x| > 0.25."""
-
-    name = "point"
-    env_name = "Point"
-    observation_names = ("x",)
-    state_names = ("x",)
-    actions = {"discrete": ActionSpec("discrete", n=2)}  # noqa: RUF012
-    time_limit = 5
-    control_period = 1.0
-    survival = True
-
-    def sample_initial_states(self, rng, n):
-        return rng.uniform(-0.05, 0.05, size=(n, 1))
-
-    def make_simulator(self, batch_size):
-        return PointSim(batch_size)
-
-    def observe(self, state):
-        return state.copy()
-
-    def step(self, sim, action):
-        sim.state[:, 0] += np.where(action == 1, 0.1, -0.1)
-        failed = np.abs(sim.state[:, 0]) > 0.25
-        ones = np.ones(sim.batch_size)
-        return StepResult(reward=ones, score=ones, failed=failed, reached=np.zeros_like(failed))
-
-
-class Alternate:
-    """Demonstrator that stays near 0: push towards the origin."""
-
-    def reset(self, observation, state):
-        pass
-
-    def act(self, observation, state):
-        return (observation[:, 0] < 0).astype(np.int64)
-
-
-def small_config(**kw):
-    base = {"policy_hidden": (8,), "reward_hidden": (8,), "critic_hidden": (8,)}
-    return default_config("point", **{**base, **kw})
+from tests.helpers import Alternate, PointTask, small_config
 
 
 @pytest.mark.slow  # 5000 episodes

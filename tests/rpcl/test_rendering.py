@@ -11,10 +11,10 @@ import pytest
 import rpcl  # noqa: F401  (registers the environments)
 from robots import testing
 from rpcl import envs
+from tests.helpers import PLUGIN_ROBOT
 
 NO_GL = envs.rendering_problem()
 needs_gl = pytest.mark.skipif(NO_GL is not None, reason=f"no GL backend here: {NO_GL}")
-PLUGIN = Path(__file__).parents[1] / "plugin_robot"
 
 
 @pytest.fixture
@@ -72,7 +72,7 @@ def test_human_mode_needs_a_display(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_eval_video_writes_one_mp4_per_episode(tmp_path: Path, run_cli, small_frames) -> None:
     import imageio.v2 as imageio
 
-    with testing.temporary_distribution(PLUGIN, tmp_path / "site"):
+    with testing.temporary_distribution(PLUGIN_ROBOT, tmp_path / "site"):
         out = tmp_path / "videos"
         rc, stdout, err = run_cli(
             "eval", "double-pendulum", "--policy", "lqr", "--episodes", "2", "--video", out

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
-from tests.rpcl.test_learner import Alternate, PointSim, PointTask, small_config
 
 import rpcl.envs  # noqa: F401  (registers the gymnasium ids)
 from robots import RobotError, load_task
@@ -18,6 +17,7 @@ from rpcl.diagnostics import reward_statistics, reward_to_go_rank_correlation
 from rpcl.learner import RPCL, Trajectory, reward_step_size
 from rpcl.sources import OnlineDemonstrations
 from rpcl.utility import discount_matrix, eq8_weights, stereo_weights
+from tests.helpers import Alternate, PointSim, PointTask, small_config
 
 
 class OneHotTask(PointTask):

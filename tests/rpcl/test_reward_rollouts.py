@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.stats import chi2_contingency
-from tests.rpcl.test_learner import Alternate, PointTask, small_config
 
 from controllers import load_demonstrator
 from robots import load_task
@@ -16,6 +15,7 @@ from rpcl.config import ConfigError, default_config
 from rpcl.learner import RPCL
 from rpcl.networks import NumpyActor, Policy
 from rpcl.sources import OnlineDemonstrations
+from tests.helpers import Alternate, PointTask, small_config
 
 
 def _same_trajectory(a, b) -> None:
