@@ -5,8 +5,8 @@ symbolically in CasADi from the Pinocchio model's own data: its spatial inertia 
 of mass, rotational inertia) and gravity, in the Pinocchio free-flyer convention (linear and
 angular velocity both in the body frame). The rotor actuation (positions, thrust axes, yaw
 torque per newton) is read from the MJCF actuators of the MuJoCo model. Nothing is typed by
-hand; ``tests/test_drone_controllers.py`` checks :func:`casadi_aba` against ``pin.aba`` and the
-linearisation against ``pin.computeABADerivatives``.
+hand; ``tests/controllers/test_drone_controllers.py`` checks :func:`casadi_aba` against
+``pin.aba`` and the linearisation against ``pin.computeABADerivatives``.
 
 For one free body the articulated-body algorithm reduces to Newton–Euler in the body frame
 (Featherstone 2008, ch. 2): ``a = I⁻¹ (τ − v ×* I v) + (Rᵀ g, 0)``, with ``I`` the 6×6 spatial

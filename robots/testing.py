@@ -64,7 +64,7 @@ def check_engines_agree(task: Task, n_states: int = 20, rtol: float = 1e-9) -> N
     forward dynamics under a random control (``qacc`` against ``pin.aba`` with MuJoCo's
     actuator and passive forces) where no constraint (contact, joint limit) is active.
     Hinge and slide joints only (``nq == nv``); a free or ball joint changes the velocity
-    convention (see ``tests/test_crazyflie.py`` for a free-flyer).
+    convention (see ``tests/robots/test_crazyflie.py`` for a free-flyer).
     """
     import pinocchio as pin
 

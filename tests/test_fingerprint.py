@@ -12,7 +12,7 @@ recorded once when the φ step's margin D came to be read before the step (Algor
 crazyflie cases were recorded again after the drone's inner loop was written out with sums
 in a fixed order instead of matmul and einsum (whose order of additions depends on the BLAS
 kernel the CPU picks), the one change of numbers of this work;
-``tests/test_crazyflie_fast.py`` checks that it is the same control law to rounding (1e-12),
+``tests/robots/test_crazyflie_fast.py`` checks that it is the same control law to rounding (1e-12),
 and the compiled one-copy kernel then had to match the re-recorded fingerprints exactly.
 
 Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the

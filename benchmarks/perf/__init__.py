@@ -31,7 +31,7 @@ a *limit* measured back to back in the same process (or the same run), and their
 
 Figures are written to ``perf.json`` and ``perf.md`` in ``--out`` and printed as a table
 (figure, value, limit/reference, ratio, target, met?). Not a test: numbers depend on the
-machine; ``tests/test_perf_smoke.py`` only checks that the functions run.
+machine; ``tests/benchmarks/test_perf_smoke.py`` only checks that the functions run.
 
 Modules: ``common`` (targets, clock, table row, the raw simulator limit), one module per
 section (``evaluation``, ``training``, ``throughput``, ``hot_path`` with the control

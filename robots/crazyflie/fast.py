@@ -8,7 +8,7 @@ period runs as one compiled call: numba compiles the *same* Python function the 
 evaluates on arrays (:func:`robots.crazyflie.attitude.attitude_thrusts`), now on floats, and
 calls MuJoCo's C ``mj_step`` directly between substeps. Same expressions in the same order,
 IEEE arithmetic without fast-math contraction: the thrusts are the NumPy path's bit for bit
-(``tests/test_crazyflie_fast.py``), and so is the run (``tests/test_fingerprint.py``).
+(``tests/robots/test_crazyflie_fast.py``), and so is the run (``tests/test_fingerprint.py``).
 
 Landing needs the floor contacts after each substep once the drone is airborne. Reading
 them is left to Python (:meth:`CrazyflieSimulator.on_floor`), but only where a contact is

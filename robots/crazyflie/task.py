@@ -124,8 +124,8 @@ class CrazyflieSimulator(MujocoSimulator):
     MuJoCo 4.0.1 a site transmission computes a dense ``3 × nv`` Jacobian for every actuator,
     ``O(nu · nv) = O(B²)`` per step — 160 ms of a 230 ms physics step at ``B = 1000`` — while
     the body force costs ``O(B)``. The wrench is the actuators' own (:func:`rotor_wrenches`:
-    gear, site, ``ctrlrange``), and ``tests/test_crazyflie.py`` checks that a batch evolves as
-    the single copy does.
+    gear, site, ``ctrlrange``), and ``tests/robots/test_crazyflie.py`` checks that a batch
+    evolves as the single copy does.
     """
 
     def __init__(
@@ -519,7 +519,7 @@ class Crazyflie(MujocoTask):
 
         The same expressions as the batch's (the written-out ``R[2, 2]``, ``np.hypot``, the
         distance's sum in the order NumPy's reduction takes), checked equal by
-        ``tests/test_crazyflie_fast.py``; ``None`` for a non-finite state, which the batch
+        ``tests/robots/test_crazyflie_fast.py``; ``None`` for a non-finite state, which the batch
         code handles (``nan_to_num``).
         """
         qpos, qvel = sim.flat_qpos.tolist(), sim.flat_qvel.tolist()

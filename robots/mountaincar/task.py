@@ -3,7 +3,7 @@
 Not a rigid-body robot, so there is no MJCF and no Pinocchio model: the dynamics are
 gymnasium's ``MountainCar-v0`` / ``MountainCarContinuous-v0``. :class:`MountainCarBatch`
 steps them for a whole batch in NumPy, operation for operation as gymnasium's ``step``
-does (``tests/test_mountaincar.py`` checks it equal, bit for bit, to gymnasium's own
+does (``tests/robots/test_mountaincar.py`` checks it equal, bit for bit, to gymnasium's own
 environments, :class:`GymnasiumMountainCars`, on the fixed evaluation states); this file
 adds the fixed initial-state set, start-state control and the score.
 """
