@@ -90,7 +90,9 @@ def cpu_kind() -> str:
 
 
 # Where the hashes were recorded; on another kind of CPU the test is skipped, not failed:
-# re-record there (python tests/test_fingerprint.py) on unchanged code, then compare.
+# re-record there (python -m tests.test_fingerprint, from the repository root; run as a file,
+# tests/ would come first on sys.path and its folder tests/robots would stand in for robots)
+# on unchanged code, then compare.
 RECORDED_ON = "Intel(R) Xeon(R) Processor [avx avx2 avx512bw avx512dq avx512f avx512vl fma]"
 
 EXPECTED: dict[str, str] = {
