@@ -1,6 +1,6 @@
 """Training fingerprints: the same seed gives the same numbers before and after the fast paths.
 
-Issue 14 rewrote the hot path of training (the drone's inner loop, the walker's wrapper, the
+The fast training paths rewrote the hot path (the drone's inner loop, the walker's wrapper, the
 MountainCar simulator, the one-row policy forward, the demonstrators' roll-outs). Each case
 below trains a few short episodes of RPCL on one robot and hashes everything the run learned
 and saw: the policy, critic and reward parameters, the margins D, the environment steps and
