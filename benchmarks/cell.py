@@ -16,6 +16,7 @@ import csv
 import fnmatch
 import os
 import platform
+import resource
 import socket
 import sys
 import threading
@@ -165,6 +166,7 @@ def run_cell(payload: dict[str, Any]) -> dict[str, Any]:
     cell = Cell.from_dict(payload["cell"])
     run_dir = Path(payload["run_dir"])
     started = time.time()
+    cpu_started = cpu_seconds()
     worker = {
         "pid": os.getpid(),
         "host": socket.gethostname(),
@@ -179,6 +181,7 @@ def run_cell(payload: dict[str, Any]) -> dict[str, Any]:
             torch.set_num_threads(1)
             _fault(cell.cell_id)
             evaluations, train = _execute(cell, run_dir)
+        worker["cpu_time_s"] = round(cpu_seconds() - cpu_started, 2)
         snapshots = (train or {}).pop("_snapshots", [])
         return {
             "status": "done",
@@ -190,6 +193,7 @@ def run_cell(payload: dict[str, Any]) -> dict[str, Any]:
             "wall_time_s": time.time() - started,
         }
     except Exception as exc:
+        worker["cpu_time_s"] = round(cpu_seconds() - cpu_started, 2)
         return {
             "status": "failed",
             "failure": failure_of(exc),
@@ -199,6 +203,14 @@ def run_cell(payload: dict[str, Any]) -> dict[str, Any]:
             "error": traceback.format_exc(),
             "wall_time_s": time.time() - started,
         }
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + system) of this process and its waited-for children so far: a cell's
+    cost on a dedicated core, which its wall time overstates on a shared machine."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def failure_of(exc: BaseException) -> dict[str, str]:

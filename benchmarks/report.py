@@ -103,6 +103,12 @@ def render_report(
         if s.get("finished_at")
     )
     cell_time = sum(r.wall_time_s or 0 for g in res.groups.values() for r in g.records)
+    cpu_times = [(r.worker or {}).get("cpu_time_s") for g in res.groups.values() for r in g.records]
+    cell_cpu = (
+        f"; cell CPU time {sum(cpu_times) / 60:.1f} min"
+        if cpu_times and None not in cpu_times
+        else ""  # stores written before workers recorded it
+    )
     seeds = sorted({s for g in res.groups.values() for s in g.seeds if g.kind_is_train()})
     name = suite.name if suite else "?"
     preset_arg = (
@@ -149,6 +155,7 @@ def render_report(
         "n_sessions": len(sessions),
         "backends": ", ".join(str(s["backend"]) + "×" + str(s["workers"]) for s in sessions),
         "cell_min": f"{cell_time / 60:.1f}",
+        "cell_cpu": cell_cpu,
         "source_hash": last.get("source_hash", "?"),
         "command": last.get("command", "?"),
         "n_done": sum(len(g.records) for g in res.groups.values()),

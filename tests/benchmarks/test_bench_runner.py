@@ -144,6 +144,9 @@ def test_crash_and_exception_are_recorded_and_others_finish(tmp_path, monkeypatc
     with ResultStore(tmp_path) as store:
         by_method = {r.method: r for r in store.records()}
     assert by_method["demonstrator:energy"].status == "done"
+    # each worker records its own CPU time, a cell's cost on a dedicated core
+    assert 0 < by_method["demonstrator:energy"].worker["cpu_time_s"] < 600
+    assert by_method["demonstrator:lqr-paper"].worker["cpu_time_s"] >= 0
     crashed = by_method["demonstrator:lqr"]
     assert crashed.status == "failed" and "died" in crashed.error
     raised = by_method["demonstrator:lqr-paper"]
