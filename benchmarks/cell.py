@@ -305,6 +305,14 @@ def snapshot_episode(path: Path) -> int | None:
         return None
 
 
+def snapshot_files(run_dir: Path) -> list[tuple[int, Path]]:
+    """A run's policy snapshots ``(episode, path)`` in episode order (empty without any)."""
+    folder = run_dir / SNAPSHOT_DIR
+    return sorted(
+        (ep, p) for p in folder.glob("episode-*.pt") if (ep := snapshot_episode(p)) is not None
+    )
+
+
 def _same_policy(a: dict[str, Any], b: dict[str, Any]) -> bool:
     """Whether two checkpoints' ``learner`` states hold the same policy weights."""
     import torch
@@ -334,12 +342,7 @@ def evaluate_snapshots(task: Any, run_dir: Path, cell: Cell, final: Evaluation) 
     from rpcl.checkpoint import CHECKPOINT_NAME, load_checkpoint, load_policy
     from rpcl.evaluation import evaluate
 
-    folder = run_dir / SNAPSHOT_DIR
-    if not folder.is_dir():
-        return []
-    paths = sorted(
-        (ep, p) for p in folder.glob("episode-*.pt") if (ep := snapshot_episode(p)) is not None
-    )
+    paths = snapshot_files(run_dir)
     if not paths:
         return []
     final_state = load_checkpoint(run_dir / CHECKPOINT_NAME)

@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cell import SNAPSHOT_DIR, snapshot_episode, validation_score
+from benchmarks.cell import snapshot_files, validation_score
 from robots import RobotError, load_task
 
 
@@ -31,10 +31,7 @@ def candidates(run_dir: Path) -> list[tuple[int | None, Path]]:
     """The run's snapshots in episode order, then its final checkpoint (episode None)."""
     from rpcl.checkpoint import CHECKPOINT_NAME
 
-    folder = run_dir / SNAPSHOT_DIR
-    found = sorted(
-        (ep, p) for p in folder.glob("episode-*.pt") if (ep := snapshot_episode(p)) is not None
-    )
+    found = snapshot_files(run_dir)
     final = run_dir / CHECKPOINT_NAME
     if not found and not final.exists():
         raise RobotError(f"{run_dir}: no snapshots and no {CHECKPOINT_NAME}: not a run directory")
