@@ -26,7 +26,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from benchmarks.store import Evaluation, Snapshot, divergence
+from benchmarks.store import EARLY_STOP, Evaluation, Snapshot, divergence
 from benchmarks.suite import Cell, source_hash
 from rpcl.actor_critic import NonFiniteError
 
@@ -271,6 +271,10 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
     summary["snapshots_evaluated"] = len(snapshots)
     summary["snapshot_eval_s"] = round(time.perf_counter() - t0, 2)
     summary["_snapshots"] = snapshots  # taken out by run_cell
+    if cell.early_stop:
+        t0 = time.perf_counter()
+        evaluations.append(evaluate_early_stop(task, run_dir, cell, evaluations[0]))
+        summary["early_stop_s"] = round(time.perf_counter() - t0, 2)
     return evaluations, summary
 
 
@@ -311,6 +315,103 @@ def snapshot_files(run_dir: Path) -> list[tuple[int, Path]]:
     return sorted(
         (ep, p) for p in folder.glob("episode-*.pt") if (ep := snapshot_episode(p)) is not None
     )
+
+
+EARLY_STOP_RULE = "max validation success, then mean score (task direction), then earlier"
+
+
+def candidates(run_dir: Path) -> list[tuple[int | None, Path]]:
+    """The run's snapshots in episode order, then its final checkpoint (episode None)."""
+    from robots import RobotError
+    from rpcl.checkpoint import CHECKPOINT_NAME
+
+    found: list[tuple[int | None, Path]] = list(snapshot_files(run_dir))
+    final = run_dir / CHECKPOINT_NAME
+    if not found and not final.exists():
+        raise RobotError(f"{run_dir}: no snapshots and no {CHECKPOINT_NAME}: not a run directory")
+    return [*found, *([(None, final)] if final.exists() else [])]
+
+
+def choose_on_validation(task: Any, run_dir: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Early stopping on validation states: score every candidate of ``run_dir``
+    (:func:`candidates`) with :func:`validation_score` and pick one by
+    :data:`EARLY_STOP_RULE`.
+
+    The rule: the highest validation success rate, then the better mean validation score
+    in the task's direction, then the earlier candidate (the final checkpoint is the
+    last). Only validation states are read here: the evaluation set never enters the
+    choice (the experimenter's model selection, outside the learner).
+
+    Returns
+    -------
+    scored, chosen
+        Every candidate's ``{"episode", "path", "order", "n", "score_mean",
+        "success_rate"}`` in candidate order (episode None: the final checkpoint), and
+        the chosen one of them.
+    """
+    from rpcl.checkpoint import load_policy
+
+    sign = 1.0 if task.higher_is_better else -1.0
+    scored = []
+    for order, (episode, path) in enumerate(candidates(run_dir)):
+        v = validation_score(task, load_policy(path, task))
+        scored.append({"episode": episode, "path": str(path), "order": order, **v})
+    best = max(scored, key=lambda c: (c["success_rate"], sign * c["score_mean"], -c["order"]))
+    return scored, best
+
+
+def evaluate_early_stop(task: Any, run_dir: Path, cell: Cell, final: Evaluation) -> Evaluation:
+    """The early-stopped policy of a run: chosen on validation states
+    (:func:`choose_on_validation`), then evaluated on the same first ``eval_states``
+    evaluation states as the final policy (``which = "early-stop"``; the final policy's
+    evaluation is reused when the final checkpoint is chosen).
+
+    Its summary holds the choice: the rule, the chosen episode (None: the final
+    checkpoint) and file, and every candidate's validation score (files relative to the
+    run directory).
+    """
+    from rpcl.checkpoint import load_policy
+    from rpcl.evaluation import evaluate
+
+    scored, best = choose_on_validation(task, run_dir)
+
+    def rel(path: str) -> str:
+        p = Path(path)
+        return str(p.relative_to(run_dir)) if p.is_relative_to(run_dir) else str(p)
+
+    if best["episode"] is None:
+        ev = Evaluation(
+            EARLY_STOP,
+            final.initial_states,
+            final.scores,
+            final.lengths,
+            final.success,
+            {**final.summary, "policy": f"{cell.method}:{EARLY_STOP}"},
+        )
+    else:
+        policy = load_policy(Path(best["path"]), task)
+        name = f"{cell.method}:{EARLY_STOP}"
+        result = evaluate(task, policy, cell.eval_states, policy_name=name)
+        if result.initial_states != final.initial_states:
+            raise RuntimeError(f"{best['path']} was evaluated on other states than final")
+        ev = _evaluation(EARLY_STOP, result)
+    ev.summary["early_stop"] = {
+        "rule": EARLY_STOP_RULE,
+        "chosen_episode": best["episode"],
+        "chosen_file": rel(best["path"]),
+        "final_episode": cell.episodes,
+        "validation": [
+            {
+                "episode": c["episode"],
+                "file": rel(c["path"]),
+                "n": c["n"],
+                "score_mean": c["score_mean"],
+                "success_rate": c["success_rate"],
+            }
+            for c in scored
+        ],
+    }
+    return ev
 
 
 def _same_policy(a: dict[str, Any], b: dict[str, Any]) -> bool:

@@ -11,7 +11,10 @@ states. The evaluation set never enters the choice.
 This is the experimenter's model selection, outside the learner (which never sees the
 environment's score): it answers whether a run that learned and later forgot (the
 actor-critic on MountainCar-continuous collapses onto the −0.1·a² action cost) held a
-good policy on the way.
+good policy on the way. The choice is :func:`benchmarks.cell.choose_on_validation`, the
+same one a suite with ``early_stop = true`` runs in each learner cell after training (its
+result is stored as the cell's ``early-stop`` evaluation and reported beside the final
+policy's).
 """
 
 from __future__ import annotations
@@ -23,45 +26,30 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cell import snapshot_files, validation_score
+from benchmarks.cell import EARLY_STOP_RULE, candidates, choose_on_validation
 from robots import RobotError, load_task
 
-
-def candidates(run_dir: Path) -> list[tuple[int | None, Path]]:
-    """The run's snapshots in episode order, then its final checkpoint (episode None)."""
-    from rpcl.checkpoint import CHECKPOINT_NAME
-
-    found = snapshot_files(run_dir)
-    final = run_dir / CHECKPOINT_NAME
-    if not found and not final.exists():
-        raise RobotError(f"{run_dir}: no snapshots and no {CHECKPOINT_NAME}: not a run directory")
-    return [*found, *([(None, final)] if final.exists() else [])]
+__all__ = ["best_on_validation", "candidates", "choose_on_validation", "main"]
 
 
 def best_on_validation(task: Any, run_dir: Path, eval_states: int = 1000) -> dict[str, Any]:
-    """Score each candidate of ``run_dir`` on validation states, evaluate the best.
+    """Choose the candidate of ``run_dir`` best on validation states, then evaluate it.
 
-    Returns the validation score of every candidate, the chosen one, and the chosen
-    policy's result on the first ``eval_states`` evaluation states.
+    The choice is :func:`benchmarks.cell.choose_on_validation` (the one a suite's
+    ``early_stop = true`` runs in every learner cell); only the chosen policy is then run
+    on the first ``eval_states`` evaluation states. Returns the validation score of every
+    candidate, the chosen one, and the chosen policy's evaluation result.
     """
     from rpcl.checkpoint import load_policy
-    from rpcl.evaluation import rollout
+    from rpcl.evaluation import evaluate
 
-    sign = 1.0 if task.higher_is_better else -1.0
-    scored = []
-    for order, (episode, path) in enumerate(candidates(run_dir)):
-        v = validation_score(task, load_policy(path, task))
-        scored.append({"episode": episode, "path": str(path), "order": order, **v})
-    best = max(scored, key=lambda c: (c["success_rate"], sign * c["score_mean"], -c["order"]))
-    result = rollout(
-        task,
-        load_policy(Path(best["path"]), task),
-        task.evaluation_states(eval_states),
-        policy_name="early-stop",
+    scored, best = choose_on_validation(task, run_dir)
+    result = evaluate(
+        task, load_policy(Path(best["path"]), task), eval_states, policy_name="early-stop"
     )
     return {
         "run": str(run_dir),
-        "rule": "max validation success, then mean score (task direction), then earlier",
+        "rule": EARLY_STOP_RULE,
         "validation": scored,
         "chosen": {"episode": best["episode"], "path": best["path"]},
         "evaluation": {

@@ -14,6 +14,13 @@ Tables
 ``ablation``
     RPCL against its controls (``rpcl-rho0``, ``constant-reward``, ``frozen-reward``,
     ``ac-env``) and its other variants (``paper-literal``).
+``stability``
+    Per seed, the final policy against its best snapshot (late collapses).
+``early_stop``
+    Only for cells run with the suite option ``early_stop = true``: the final policy
+    beside the snapshot chosen on validation states (the experimenter's selection, not the
+    paper's protocol), with each seed's chosen episode. The verdict and every other table
+    report the final policy.
 ``demonstrators``
     Every demonstrator evaluated (e.g. ``lqr`` and the paper's ``lqr-paper``).
 
@@ -162,7 +169,7 @@ def render_report(
         "n_failed": len(res.failed),
         "n_diverged": sum(1 for r in res.failed if r.divergence),
         "n_missing": len(res.missing),
-        "budget": "".join(line + "\n" for line in budget_lines(res)),
+        "budget": "".join(line + "\n" for line in budget_lines(res) + early_stop_lines(res)),
         "notes": notes,
         "table_files": table_files,
         "tables": "\n".join(t.markdown() for t in tables),
@@ -228,6 +235,23 @@ def budget_lines(res: Results) -> list[str]:
     if lines:
         lines.insert(0, "* Budgets as run (E: episodes, or BC epochs / MaxEnt iterations):")
     return lines
+
+
+def early_stop_lines(res: Results) -> list[str]:
+    """Which learner groups also report a policy early-stopped on validation states."""
+    if not res.early_stop:
+        return []
+    names = [
+        f"{g.robot} {g.method}" + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
+        for g in res.early_stop.values()
+    ]
+    return [
+        "* Early stopping on validation states (suite option `early_stop`): "
+        + "; ".join(names)
+        + ". Table `early_stop` reports the chosen policy beside the final one: the "
+        "experimenter's selection, not the paper's protocol; the verdict and every other "
+        "table report the final policy."
+    ]
 
 
 def _one_per_robot(res: Results) -> list[GroupResult]:

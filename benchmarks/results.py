@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.stats import DEFAULT_REPS, summarize
-from benchmarks.store import CellRecord, ResultStore
+from benchmarks.store import EARLY_STOP, CellRecord, ResultStore
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, parse_suite
 
 IRL_BASELINES = ("bc", "gail", "max-margin", "maxent")
@@ -78,6 +78,10 @@ class Results:
     notes: list[str]
     sessions: list[dict[str, Any]]
     reps: int = DEFAULT_REPS  # bootstrap replicates of the statistics
+    # The early-stopped policies (evaluation ``early-stop``) of the cells that have one,
+    # keyed like ``groups``: chosen on validation states by the experimenter, reported
+    # beside the final policies; every other table and the verdict read ``groups``.
+    early_stop: dict[tuple[str, str, str], GroupResult] = field(default_factory=dict)
 
     def group(self, robot: str, method: str, variant: str = DEFAULT_VARIANT) -> GroupResult | None:
         g = self.groups.get((robot, method, variant))
@@ -200,6 +204,33 @@ def collect(
         recs += [f for f in failed if f.robot == robot]
         tasks[robot] = _task_info(robot, suite, recs)
 
+    groups = _groups(by_group, which, expected_hash, notes)
+    # The early-stopped policies of the cells that have one (suite option ``early_stop``),
+    # beside the final ones: the experimenter's selection on validation states.
+    early = _groups(by_group, EARLY_STOP, expected_hash, []) if which == "final" else {}
+    for gs in (groups, early):
+        for g in gs.values():
+            info = tasks[g.robot]
+            ref = groups.get((g.robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""), "default"))
+            demo = None
+            if ref is not None and ref is not g and ref.initial_states == g.initial_states:
+                demo = ref.scores
+            elif ref is not None and ref is not g and gs is groups:
+                notes.append(
+                    f"{g.robot} {g.method} [{g.variant}]: evaluated on other initial states "
+                    f"than the demonstrator; no paired win rate"
+                )
+            g.stats = _statistics(g, info, demo, reps)
+    return Results(out, suite, tasks, groups, failed, missing, notes, sessions, reps, early)
+
+
+def _groups(
+    by_group: dict[tuple[str, str, str], list[CellRecord]],
+    which: str,
+    expected_hash: dict[tuple, str],
+    notes: list[str],
+) -> dict[tuple[str, str, str], GroupResult]:
+    """The groups of the records that have the evaluation ``which`` (statistics later)."""
     groups: dict[tuple[str, str, str], GroupResult] = {}
     for key, recs in by_group.items():
         recs = [r for r in recs if which in r.evaluations]
@@ -227,19 +258,7 @@ def collect(
             stale=stale,
             aliases=tuple(recs[0].cell.get("aliases") or ()),
         )
-    for g in groups.values():
-        info = tasks[g.robot]
-        ref = groups.get((g.robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""), "default"))
-        demo = None
-        if ref is not None and ref is not g and ref.initial_states == g.initial_states:
-            demo = ref.scores
-        elif ref is not None and ref is not g:
-            notes.append(
-                f"{g.robot} {g.method} [{g.variant}]: evaluated on other initial states than "
-                f"the demonstrator; no paired win rate"
-            )
-        g.stats = _statistics(g, info, demo, reps)
-    return Results(out, suite, tasks, groups, failed, missing, notes, sessions, reps)
+    return groups
 
 
 def subset(g: GroupResult, seeds: list[int], res: Results) -> GroupResult:

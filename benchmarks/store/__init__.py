@@ -16,9 +16,11 @@ Tables
     the training summary, timing and the worker that ran it.
 ``evaluations``
     Per cell, one row per evaluated checkpoint (``which``: ``final``, the checkpoint at the
-    end of training or a demonstrator's run; the key leaves room for others):
-    per-initial-state scores, lengths and success flags as JSON arrays, in the order of the
-    task's fixed evaluation set.
+    end of training or a demonstrator's run; ``early-stop``, in a training cell of a suite
+    with ``early_stop = true``, the snapshot or final checkpoint chosen on validation
+    states, with the choice in its summary: the rule, the chosen episode and every
+    candidate's validation score): per-initial-state scores, lengths and success flags as
+    JSON arrays, in the order of the task's fixed evaluation set.
 ``snapshots``
     Per training cell, one row per policy snapshot the trainer left in
     ``<run dir>/snapshots/episode-NNNNNN.pt`` (``rpcl.train.train_run`` keeps 10, evenly
@@ -46,13 +48,18 @@ so older results stay readable and simply have no snapshot scores. The nullable 
 ``cells.failure_json`` came later within version 2: opening an older store for writing adds
 it, a reader that does not know it ignores it, and a failed row without it (written before
 it existed) is read as before: its training diverged when its traceback says so
-(:func:`divergence`).
+(:func:`divergence`). The ``early-stop`` evaluations are rows of ``evaluations`` under a
+``which`` of their own, no change of schema: a store written before them has none (its
+cells simply have no early-stopped result), and a reader that knows only ``final`` never
+looks at them.
 """
 
 from benchmarks.store.database import SCHEMA_VERSION, STORE_NAME, ResultStore
 from benchmarks.store.files import PID_NAME, StoreError, lock_results_dir
 from benchmarks.store.records import (
     DIVERGED_MARK,
+    EARLY_STOP,
+    FINAL,
     CellRecord,
     Evaluation,
     Key,
@@ -62,6 +69,8 @@ from benchmarks.store.records import (
 
 __all__ = [
     "DIVERGED_MARK",
+    "EARLY_STOP",
+    "FINAL",
     "PID_NAME",
     "SCHEMA_VERSION",
     "STORE_NAME",

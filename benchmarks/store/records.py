@@ -10,6 +10,11 @@ import numpy as np
 
 Key = tuple[str, str, str, int, str]
 
+# The ``which`` of the evaluations a cell may hold: its final checkpoint (every cell), and
+# the policy early-stopped on validation states (a suite's ``early_stop = true``).
+FINAL = "final"
+EARLY_STOP = "early-stop"
+
 
 # ``rpcl.train.train_run`` raises "training diverged at episode N: <what>; <where the last
 # good checkpoint is>" when a loss or a parameter becomes non-finite.
@@ -132,7 +137,13 @@ class CellRecord:
 
     @property
     def final(self) -> Evaluation | None:
-        return self.evaluations.get("final")
+        return self.evaluations.get(FINAL)
+
+    @property
+    def early_stop(self) -> Evaluation | None:
+        """The early-stopped policy's evaluation (None: the cell ran without the option);
+        its ``summary["early_stop"]`` holds the choice made on validation states."""
+        return self.evaluations.get(EARLY_STOP)
 
     @property
     def divergence(self) -> str | None:

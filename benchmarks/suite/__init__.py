@@ -7,6 +7,8 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
     seeds = [0, 1]            # every learning cell runs once per seed
     eval_states = 1000        # the first N states of each task's fixed evaluation set
     checkpoint_every_s = 30   # how often training cells save a resumable checkpoint
+    early_stop = false        # true: learner cells also report their policy early-stopped
+                              # on validation states (beside the final one; see below)
 
     [variants]                # named hyper-parameter override sets (rpcl --set)
     default = {}
@@ -22,6 +24,7 @@ A suite file (``benchmarks/presets/<name>.toml``, or any path) reads::
     episodes = "default"      # optional: E of these cells instead of the robot's: an int,
                               # a table {task = int}, or "default" (the method's own default,
                               # e.g. BC's 100 epochs, MaxEnt's 200 iterations)
+    early_stop = true         # optional: these cells' early stopping (default: the suite's)
 
     [[robot]]                 # one block per task; add robots by adding blocks
     task = "cartpole"         # task id: robot or robot-variant
@@ -45,6 +48,17 @@ reporting the file, the key, the value and why. Methods that do not apply to a r
 A ``[[robot]]`` block with ``methods = []`` only evaluates its demonstrators. Two variants
 that resolve to the same configuration on a robot (``gamma-0.9-0.995`` is the cart-pole's
 default Γ) run once; the cell records the other names as aliases.
+
+``early_stop = true`` (the suite's, or a group's for its cells): after training, each
+learner cell scores its policy snapshots and final checkpoint on the task's validation
+states, chooses one by the rule of :func:`benchmarks.cell.choose_on_validation` (the
+highest validation success, then the better mean score, then the earlier episode), and
+evaluates only that one on the cell's evaluation states; the store keeps it as the cell's
+``early-stop`` evaluation with the choice, and the report's ``early_stop`` table shows it
+beside the final policy (the experimenter's selection; every other table and the verdict
+report the final policy). The option enters a cell's key only when on: turning it on runs
+the cells again (a stored cell without an early-stopped result is never reported with
+one), and a cell of two groups has it when either asks for it.
 """
 
 from benchmarks.suite.expand import (

@@ -119,6 +119,7 @@ def expand(suite: Suite) -> Expansion:
                     continue
                 seeds = group.seeds or suite.seeds
                 budget = group.budget(task.task_id, entry.episodes)
+                early_stop = suite.early_stop if group.early_stop is None else group.early_stop
                 for variant in group.variants:
                     overrides = {
                         **variant_overrides(entry.overrides),
@@ -143,12 +144,17 @@ def expand(suite: Suite) -> Expansion:
                     cfg = _jsonable(config.as_dict())
                     ident = (method, json.dumps(cfg, sort_keys=True))
                     if ident in seen:
+                        # One cell; asked for by a group with early stopping, it has it
+                        # (it computes the final policy's result all the same).
                         for i in seen[ident]:
                             old = cells[i]
-                            if variant not in old.aliases and variant != old.variant:
-                                cells[i] = Cell.from_dict(
-                                    {**old.to_dict(), "aliases": [*old.aliases, variant]}
-                                )
+                            aliases = list(old.aliases)
+                            if variant not in aliases and variant != old.variant:
+                                aliases.append(variant)
+                            early = old.early_stop or early_stop
+                            cells[i] = Cell.from_dict(
+                                {**old.to_dict(), "aliases": aliases, "early_stop": early}
+                            )
                         continue
                     seen[ident] = list(range(len(cells), len(cells) + len(seeds)))
                     for seed in seeds:
@@ -165,6 +171,7 @@ def expand(suite: Suite) -> Expansion:
                                 config=cfg,
                                 eval_states=n_eval,
                                 checkpoint_every_s=suite.checkpoint_every_s,
+                                early_stop=early_stop,
                             )
                         )
     if not cells:

@@ -46,6 +46,7 @@ class Group:
     seeds: tuple[int, ...] | None = None  # None: the suite's seeds
     episodes: int | str | dict[str, int] | None = None  # None: the robot's E
     robots: tuple[str, ...] | None = None  # None: every robot of the suite
+    early_stop: bool | None = None  # None: the suite's ``early_stop``
 
     def budget(self, task_id: str, robot_episodes: int | None) -> int | str | None:
         """E of this group's cells on ``task_id``: an int, None (the config's default E),
@@ -69,6 +70,7 @@ class Suite:
     seeds: tuple[int, ...] = (0,)
     eval_states: int = 1000
     checkpoint_every_s: float = 60.0
+    early_stop: bool = False  # learner cells also report their snapshot best on validation
     description: str = ""
     workers: int | None = None
     source: str = ""  # the file it was read from
@@ -111,6 +113,10 @@ class Cell:
         Number of states of the fixed evaluation set.
     aliases
         Other variant names that resolve to this same cell.
+    early_stop
+        A training cell also chooses, after training, its policy best on validation states
+        among its snapshots and final checkpoint, and evaluates that one on the same
+        evaluation states (:func:`benchmarks.cell.choose_on_validation`).
     """
 
     robot: str
@@ -125,6 +131,7 @@ class Cell:
     eval_states: int
     checkpoint_every_s: float = 60.0
     aliases: tuple[str, ...] = ()
+    early_stop: bool = False
 
     @property
     def cell_id(self) -> str:
@@ -137,8 +144,13 @@ class Cell:
         return f"{self.robot} {self.method} [{self.variant}] s{self.seed}"
 
     def identity(self) -> dict[str, Any]:
-        """What defines the cell's result (hashed with the source code into its key)."""
-        return {
+        """What defines the cell's result (hashed with the source code into its key).
+
+        ``early_stop`` enters only when it is on: it adds a result (the early-stopped
+        policy's), so a cell stored without one is never taken for a cell that has it,
+        and every cell without the option keeps the key it always had.
+        """
+        ident = {
             "robot": self.robot,
             "method": self.method,
             "variant": self.variant,
@@ -150,6 +162,9 @@ class Cell:
             "config": self.config,
             "eval_states": self.eval_states,
         }
+        if self.early_stop:
+            ident["early_stop"] = True
+        return ident
 
     def config_hash(self, source_hash: str) -> str:
         """Hash of the cell's configuration and the package source (16 hex digits)."""

@@ -57,12 +57,13 @@ _TOP_KEYS = (
     "seeds",
     "eval_states",
     "checkpoint_every_s",
+    "early_stop",
     "workers",
     "variants",
     "group",
     "robot",
 )
-_GROUP_KEYS = ("methods", "variants", "seeds", "episodes", "robots")
+_GROUP_KEYS = ("methods", "variants", "seeds", "episodes", "robots", "early_stop")
 
 
 class _Reader:
@@ -260,7 +261,8 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
                     'episodes must be a positive int, a table {task = int} or "default"',
                 )
         g_robots = r.get(g, "robots", tuple[str, ...], where, check=_non_empty)
-        groups.append(Group(methods, names, g_seeds, g_eps, g_robots))
+        g_early = r.get(g, "early_stop", bool, where)
+        groups.append(Group(methods, names, g_seeds, g_eps, g_robots, g_early))
     robots = []
     robot_tables = r.get(data, "robot", list[dict[str, Any]], "", [])
     for i, t in enumerate(robot_tables):
@@ -303,6 +305,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         seeds=r.get(data, "seeds", tuple[int, ...], "", (0,), _seeds),
         eval_states=r.get(data, "eval_states", int, "", 1000, _eval_size),
         checkpoint_every_s=r.get(data, "checkpoint_every_s", float, "", 60.0, _positive),
+        early_stop=r.get(data, "early_stop", bool, "", False),
         workers=r.get(data, "workers", int, "", None, _at_least_1),
         source=source,
         text=text,
