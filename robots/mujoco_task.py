@@ -9,8 +9,9 @@ task's ``copy_spacing`` so that they never touch each other.
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Callable
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -184,6 +185,29 @@ def compiled_once(
     return _COMPILED[key]
 
 
+@cache
+def c_mj_step() -> Any:
+    """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` from the library the bindings load,
+    for compiled (numba) one-copy kernels.
+
+    The pointers are declared as 64-bit integers (the ``_address`` of the bindings'
+    structs): numba passes those to C, and the calling convention is that of pointers.
+    One call is one physics step; ``mujoco.mj_step(m, d, n)`` is ``n`` such calls.
+
+    Raises
+    ------
+    ImportError
+        No ``libmujoco.so`` beside the bindings.
+    """
+    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+    if not libs:
+        raise ImportError("libmujoco.so not found beside the mujoco bindings")
+    fn = ctypes.CDLL(str(libs[0])).mj_step
+    fn.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
+    fn.restype = None
+    return fn
+
+
 class MujocoSimulator(Simulator):
     """``B`` copies of a MuJoCo robot in one model. State = ``(qpos, qvel)`` per copy."""
 
@@ -298,6 +322,21 @@ class MujocoTask(Task):
     def copy_offsets(self, batch_size: int) -> np.ndarray:
         """Per-copy offset added to ``qpos`` (non-zero for free joints of spaced copies)."""
         return np.zeros((batch_size, self.model.nq))
+
+    def one_copy_kernel(self, sim: MujocoSimulator) -> tuple[Callable, tuple] | None:
+        """A compiled one-copy control step for training roll-outs, or ``None`` (the default:
+        training steps through :meth:`step_one` and :meth:`observe_one`).
+
+        A task that has one returns ``(step, args)``: ``step`` a numba-compiled function
+        ``step(args, action, obs) -> (reward, score, failed, reached)`` that takes one
+        control step of ``sim`` (the one-copy simulator ``args`` was built from) with the
+        action's one value ``action`` (a float: the index of a discrete action, the value
+        of a one-dimensional continuous one) and writes the observation after the step
+        into the row ``obs``. It must give exactly what :meth:`step_one` then
+        :meth:`observe_one` give, bit for bit (``tests/robots/test_one_copy.py``);
+        :mod:`rpcl.fast` runs whole episodes through it.
+        """
+        return None
 
     def pinocchio_model(self) -> Any:
         """The Pinocchio model of the same MJCF, with the MJCF's gravity.

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -23,6 +23,9 @@ from rpcl.config import RPCLConfig
 from rpcl.loop import TrainingLoop
 from rpcl.networks import Critic, NumpyActor, Policy, action_features
 from rpcl.utility import geometric_sum
+
+if TYPE_CHECKING:
+    from rpcl.fast import CompiledEpisodes
 
 
 class NonFiniteError(RuntimeError):
@@ -206,6 +209,10 @@ class ActorCritic(TrainingLoop):
         Seeds torch, the action sampling and the initial-state stream.
     """
 
+    # Sampled one-copy roll-outs through rpcl.fast where the task has a compiled step (the
+    # same numbers); False keeps every roll-out in run_episode (the tests compare the two).
+    compiled_rollouts: bool = True
+
     def __init__(self, task: Task, config: RPCLConfig, seed: int = 0) -> None:
         self.task, self.config, self.seed = task, config, seed
         torch.manual_seed(seed)
@@ -235,6 +242,7 @@ class ActorCritic(TrainingLoop):
         self.stopped_early = False
         self.sim = task.make_simulator(1)
         self._batch_sims: dict[int, Any] = {}  # batch size -> simulator (reward steps)
+        self._compiled: CompiledEpisodes | bool | None = False  # not looked up yet
         self._sync_actor()
 
     # -- acting ---------------------------------------------------------------------------
@@ -255,13 +263,28 @@ class ActorCritic(TrainingLoop):
         self, actor: NumpyActor, greedy: bool = False, s0: np.ndarray | None = None
     ) -> Trajectory:
         s0 = self.draw_s0() if s0 is None else s0
-        if greedy:
-            act = lambda obs: actor.to_env(actor.greedy(obs))  # noqa: E731
+        compiled = self._compiled_episodes()
+        if not greedy and compiled is not None and compiled.supports(actor):
+            # The same trajectory and draws as run_episode below, in one compiled call.
+            traj = Trajectory(**compiled.run(actor, self.rng, s0))
         else:
-            act = self._sampling_act(actor)
-        traj = run_episode(self.task, self.sim, act, s0)
+            if greedy:
+                act = lambda obs: actor.to_env(actor.greedy(obs))  # noqa: E731
+            else:
+                act = self._sampling_act(actor)
+            traj = run_episode(self.task, self.sim, act, s0)
         self.env_steps += traj.length
         return traj
+
+    def _compiled_episodes(self) -> CompiledEpisodes | None:
+        """The compiled roll-outs of :mod:`rpcl.fast` where the task has a compiled step
+        (built on the first episode: numba compiles for ~2 s), else ``None``."""
+        if self._compiled is False:
+            from rpcl.fast import CompiledEpisodes
+
+            ok = self.compiled_rollouts and CompiledEpisodes.available(self.task, self.sim)
+            self._compiled = CompiledEpisodes(self.task, self.sim) if ok else None
+        return self._compiled
 
     def _episodes(self, actor: NumpyActor, greedy: bool, s0: np.ndarray) -> list[Trajectory]:
         """One episode from each row of ``s0``, all stepped together (:func:`run_episodes`).

@@ -107,6 +107,33 @@ class Policy(nn.Module):
         return torch.distributions.Independent(torch.distributions.Normal(mean, std), 1)
 
 
+def categorical_one(logits: np.ndarray, u01: float) -> int:
+    """The action that :meth:`NumpyActor.sample` draws for one row of logits, given its
+    uniform draw ``u01`` in [0, 1): inverse-CDF sampling of ``softmax(logits)`` without
+    normalising, with the additions of a cumulative sum.
+
+    Parameters
+    ----------
+    logits
+        One row of the policy's output, shape ``(n,)``.
+    u01
+        The row's draw of ``rng.random()``.
+
+    Returns
+    -------
+    int
+        The action index, in ``0..n-1``.
+    """
+    cdf, acc = [], 0.0
+    for x in np.exp(logits - max(logits.tolist())).tolist():  # cumsum's additions
+        acc += x
+        cdf.append(acc)
+    u = u01 * acc
+    # cdf is non-decreasing (exp >= 0): bisect counts its entries below u, as
+    # (cdf < u).sum() does (0 when u or cdf is NaN, as there).
+    return min(bisect_left(cdf, u), len(cdf) - 1)
+
+
 class NumpyActor:
     """A frozen NumPy copy of a :class:`Policy` for fast acting (one row or a batch)."""
 
@@ -139,15 +166,8 @@ class NumpyActor:
         if self.discrete:
             # Inverse-CDF sampling of softmax(out) without normalising the probabilities.
             if len(out) == 1:  # one row (training roll-outs): the same numbers, fewer calls
-                row = out[0]
-                cdf, acc = [], 0.0
-                for x in np.exp(row - max(row.tolist())).tolist():  # cumsum's additions
-                    acc += x
-                    cdf.append(acc)
-                u = rng.random() * acc  # the same draw as rng.random((1, 1))
-                # cdf is non-decreasing (exp >= 0): bisect counts its entries below u, as
-                # (cdf < u).sum() does (0 when u or cdf is NaN, as there).
-                return np.array([min(bisect_left(cdf, u), len(cdf) - 1)])
+                # rng.random() is the same draw as rng.random((1, 1)) below.
+                return np.array([categorical_one(out[0], rng.random())])
             cdf = np.exp(out - out.max(axis=1, keepdims=True)).cumsum(axis=1)
             u = rng.random((len(cdf), 1)) * cdf[:, -1:]
             return np.minimum((cdf < u).sum(axis=1), cdf.shape[1] - 1)

@@ -7,6 +7,7 @@ and end, and the score.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +100,12 @@ class CartPole(MujocoTask):
         free-joint-less copy has a zero offset, and ``q - 0.0`` is ``q`` (also for -0.0)."""
         (x, theta), (x_dot, theta_dot) = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
         return np.array([[x, x_dot, theta, theta_dot]])
+
+    def one_copy_kernel(self, sim: MujocoSimulator) -> tuple[Callable, tuple]:
+        """:meth:`step_one` and :meth:`observe_one` compiled as one step
+        (:mod:`robots.cartpole.fast`), on the MjData arrays of the one-copy ``sim``."""
+        from robots.cartpole.fast import step_kernel  # numba compiles it on first use
+
+        step = step_kernel(self.frame_skip, self.action_spec.discrete, *self._limit_floats)
+        data = sim.data
+        return step, (sim.model._address, data._address, data.qpos, data.qvel, data.ctrl)

@@ -49,3 +49,34 @@ def test_step_one_and_observe_one_equal_the_batch_code(task_id):
             if got[2] or got[3]:
                 break
     assert steps > 20
+
+
+@pytest.mark.parametrize("task_id", ["cartpole", "cartpole-continuous"])
+def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
+    """The compiled step (``MujocoTask.one_copy_kernel``, rpcl.fast's episodes) is
+    ``step_one`` then ``observe_one``, bit for bit."""
+    pytest.importorskip("numba")
+    task = load_task(task_id)
+    rng = np.random.default_rng(1)
+    steps = 0
+    for s0 in task.sample_initial_states(task.training_rng(1), 3):
+        one, ref = task.make_simulator(1), task.make_simulator(1)
+        one.set_state(s0[None])
+        ref.set_state(s0[None])
+        step, args = task.one_copy_kernel(one)
+        obs = np.empty(task.observation_dim)
+        for a in _actions(task, 200, rng):
+            got = step(args, float(a.item()), obs)
+            want = task.step_one(ref, a)
+            assert got == want
+            assert np.array_equal(obs, task.observe_one(ref)[0])
+            assert np.array_equal(one.get_state(), ref.get_state())
+            steps += 1
+            if got[2] or got[3]:
+                break
+    assert steps > 20
+
+
+def test_tasks_without_a_compiled_step_say_so():
+    task = load_task("walker")
+    assert task.one_copy_kernel(task.make_simulator(1)) is None

@@ -1,0 +1,279 @@
+"""Compiled one-copy training roll-outs: a whole episode of a discrete policy in one call.
+
+:func:`rpcl.actor_critic.run_episode` costs a dozen small NumPy and Python calls per control
+step around the physics (the policy's forward pass, the sampling, the task's step and
+observation, the lists of the trajectory): on the cart-pole ~15 µs a step against ~2 µs of
+``mj_step``. Where the task has a compiled one-copy step
+(:meth:`robots.mujoco_task.MujocoTask.one_copy_kernel`), :class:`CompiledEpisodes` runs the
+episode loop in numba instead, and gives the same :class:`~rpcl.actor_critic.Trajectory`
+bit for bit (``tests/rpcl/test_fast.py``, ``tests/test_fingerprint.py``):
+
+* the forward pass of :class:`rpcl.networks.NumpyActor` with the same operations: the input
+  scaling element by element, each layer's product by the *same* BLAS routine NumPy's
+  ``matmul`` calls for a row times a matrix (``cblas_dgemv`` of the OpenBLAS NumPy loaded,
+  with NumPy's arguments, so the same kernel and order of additions), the bias and ReLU
+  element by element;
+* the sampling of :func:`rpcl.networks.categorical_one` with the same draw of the same
+  generator (numba draws ``rng.random()`` from the generator's own state). Its ``exp`` is
+  libm's, which can differ from NumPy's vectorised ``exp`` in the last bit; the drawn
+  action differs only where the draw lies within such a rounding of a CDF boundary, so
+  where it lies within 1e-9 of one (relative), the step's action is computed again by
+  :func:`~rpcl.networks.categorical_one` itself (NumPy's ``exp``), in object mode;
+* the task's step and observation compiled by the task, which must equal its
+  ``step_one`` and ``observe_one``.
+
+Only discrete sampled roll-outs run here (the learner's episodes and the sampled θ⁺
+roll-outs); greedy and continuous actors, and tasks without a kernel, keep the Python loop.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robots import Task
+from rpcl.networks import NumpyActor, categorical_one
+
+# Relative distance of a draw from a CDF boundary under which the action is recomputed with
+# NumPy's exp (libm's and NumPy's differ by a few units in the last place, ~1e-16).
+BOUNDARY_TOL = 1e-9
+
+_ROW_MAJOR, _TRANS = 101, 112  # CBLAS enums
+
+
+@cache
+def numpy_dgemv() -> Any | None:
+    """``cblas_dgemv`` of the OpenBLAS that NumPy's ``matmul`` calls, or ``None``.
+
+    NumPy's wheels bundle ``scipy-openblas`` (64-bit integers, ``scipy_cblas_dgemv64_``);
+    the library is found among those the process has loaded (NumPy loaded it), so it is the
+    same library, with the same kernel chosen for this CPU. Another NumPy build (another
+    BLAS, or none) gives ``None``, and roll-outs stay in Python.
+    """
+    paths = []
+    try:
+        for line in Path("/proc/self/maps").read_text().splitlines():
+            path = line.split()[-1] if len(line.split()) >= 6 else ""
+            if "openblas" in Path(path).name.lower() and path not in paths:
+                paths.append(path)
+    except OSError:
+        return None
+    for path in paths:
+        try:
+            fn = ctypes.CDLL(path).scipy_cblas_dgemv64_
+        except (OSError, AttributeError):
+            continue
+        i32, i64, f64, ptr = ctypes.c_int, ctypes.c_int64, ctypes.c_double, ctypes.c_uint64
+        fn.argtypes = [i32, i32, i64, i64, f64, ptr, i64, ptr, i64, f64, ptr, i64]
+        fn.restype = None
+        return fn
+    return None
+
+
+@cache
+def forward_kernel() -> Callable:
+    """The compiled forward pass of :meth:`rpcl.networks.NumpyActor.forward` on one row.
+
+    ``forward(obs, center, inv_scale, weights, biases, hidden, x)`` writes the network's
+    output into ``hidden[-1]`` (``hidden[i]`` holds layer ``i``'s output, ``x`` the scaled
+    input). Each weight matrix ``(k, m)`` must have ``k > 1`` and ``m > 1`` (NumPy's
+    ``matmul`` takes another path for a vector or a scalar).
+    """
+    import numba
+
+    gemv = numpy_dgemv()
+    if gemv is None:
+        raise ImportError("NumPy's cblas_dgemv (scipy-openblas) is not loaded")
+
+    @numba.njit(cache=False)
+    def forward(
+        obs: np.ndarray,
+        center: np.ndarray,
+        inv_scale: np.ndarray,
+        weights: tuple,
+        biases: tuple,
+        hidden: tuple,
+        x: np.ndarray,
+    ) -> None:
+        for k in range(x.shape[0]):  # (obs - center) * inv_scale
+            x[k] = (obs[k] - center[k]) * inv_scale[k]
+        h_in = x
+        last = len(weights) - 1
+        for i in range(len(weights)):
+            W, b, h = weights[i], biases[i], hidden[i]
+            k, m = W.shape
+            # h = h_in @ W as NumPy's matmul computes a (1, k) row times a (k, m) matrix.
+            gemv(_ROW_MAJOR, _TRANS, k, m, 1.0, W.ctypes.data, m, h_in.ctypes.data, 1, 0.0,
+                 h.ctypes.data, 1)  # fmt: skip
+            for j in range(m):
+                v = h[j] + b[j]
+                if i < last and v < 0.0:  # np.maximum(h, 0.0): NaN stays NaN
+                    v = 0.0
+                h[j] = v
+            h_in = h
+
+    return forward
+
+
+def _exact_action(logits: np.ndarray, u01: float) -> int:
+    return categorical_one(logits.copy(), u01)
+
+
+@cache
+def episode_kernel(step: Callable) -> Callable:
+    """The compiled episode loop around one task's compiled ``step`` (see
+    :meth:`robots.mujoco_task.MujocoTask.one_copy_kernel`), compiled on first use."""
+    import math
+
+    import numba
+
+    forward = forward_kernel()
+
+    @numba.njit(cache=False)
+    def episode(
+        args: tuple,
+        center: np.ndarray,
+        inv_scale: np.ndarray,
+        weights: tuple,
+        biases: tuple,
+        hidden: tuple,
+        x: np.ndarray,
+        cdf: np.ndarray,
+        rng: np.random.Generator,
+        limit: int,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        tol: float,
+    ) -> tuple[int, bool, bool, bool, float, int]:
+        out = hidden[len(hidden) - 1]
+        n = out.shape[0]
+        failed = reached = truncated = False
+        score = 0.0
+        rechecked = 0
+        T = 0
+        for t in range(limit):
+            forward(obs[t], center, inv_scale, weights, biases, hidden, x)
+            # categorical_one: max as Python's max, cumulative sum, then count below u.
+            top = out[0]
+            for k in range(1, n):
+                if out[k] > top:
+                    top = out[k]
+            acc = 0.0
+            for k in range(n):
+                acc += math.exp(out[k] - top)
+                cdf[k] = acc
+            u01 = rng.random()
+            u = u01 * acc
+            a = 0
+            certain = math.isfinite(acc)
+            for k in range(n):
+                if cdf[k] < u:
+                    a += 1
+                if abs(u - cdf[k]) <= tol * acc:
+                    certain = False
+            if certain:
+                a = min(a, n - 1)
+            else:  # near a boundary (or not finite): NumPy's exp decides
+                rechecked += 1
+                with numba.objmode(a="int64"):
+                    a = _exact_action(out, u01)
+            reward, gained, failed, reached = step(args, float(a), obs[t + 1])
+            actions[t] = a
+            rewards[t] = reward
+            score += gained
+            T = t + 1
+            if failed or reached:
+                reached = not failed
+                break
+            truncated = t == limit - 1
+        return T, failed, reached, truncated, score, rechecked
+
+    return episode
+
+
+class CompiledEpisodes:
+    """Compiled roll-outs of one task's one-copy simulator (see the module docstring).
+
+    Parameters
+    ----------
+    task
+        The task; it must have a compiled step (:meth:`available` says whether it does).
+    sim
+        Its one-copy simulator, kept for every episode.
+    """
+
+    def __init__(self, task: Task, sim: Any) -> None:
+        self.task, self.sim = task, sim
+        self.step, self.args = task.one_copy_kernel(sim)  # type: ignore[attr-defined]
+        self.kernel = episode_kernel(self.step)
+        self.rechecked = 0  # steps whose action NumPy's exp decided (for the tests)
+        self.tol = BOUNDARY_TOL  # a test sets 1.0: every action then decided by NumPy
+        self._buffers: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+        self._actor: NumpyActor | None = None
+        self._actor_arrays: tuple[Any, ...] = ()
+
+    @staticmethod
+    def available(task: Task, sim: Any) -> bool:
+        """Whether ``task`` has a compiled one-copy step and NumPy's BLAS is reachable."""
+        hook = getattr(task, "one_copy_kernel", None)
+        if hook is None or not task.action_spec.discrete:
+            return False
+        try:
+            import numba  # noqa: F401
+        except ImportError:
+            return False
+        return numpy_dgemv() is not None and hook(sim) is not None
+
+    @staticmethod
+    def supports(actor: NumpyActor) -> bool:
+        """A discrete actor whose every layer is a row times a matrix (both sides > 1)."""
+        return actor.discrete and all(W.shape[0] > 1 and W.shape[1] > 1 for W in actor.weights)
+
+    def _arrays(self, actor: NumpyActor) -> tuple[Any, ...]:
+        if actor is not self._actor:  # a new actor after every policy step: its layers
+            weights = tuple(np.ascontiguousarray(W, dtype=np.float64) for W in actor.weights)
+            biases = tuple(np.ascontiguousarray(b, dtype=np.float64) for b in actor.biases)
+            hidden = tuple(np.empty(W.shape[1]) for W in weights)
+            center = np.ascontiguousarray(np.broadcast_to(actor.center, weights[0].shape[:1]))
+            inv = np.ascontiguousarray(np.broadcast_to(actor.inv_scale, weights[0].shape[:1]))
+            x = np.empty(weights[0].shape[0])
+            cdf = np.empty(weights[-1].shape[1])
+            self._actor, self._actor_arrays = actor, (center, inv, weights, biases, hidden, x, cdf)
+        return self._actor_arrays
+
+    def run(self, actor: NumpyActor, rng: np.random.Generator, s0: np.ndarray) -> dict[str, Any]:
+        """One sampled episode from full state ``s0``: :func:`rpcl.actor_critic.run_episode`
+        with ``act = lambda o: actor.sample(o, rng)``, the same draws, and the fields of the
+        same :class:`~rpcl.actor_critic.Trajectory` (``Trajectory(**fields)``)."""
+        task, sim = self.task, self.sim
+        limit = int(task.time_limit)
+        key = (limit, task.observation_dim)
+        if key not in self._buffers:
+            self._buffers[key] = (
+                np.empty((limit + 1, task.observation_dim)),
+                np.empty(limit, dtype=np.int64),
+                np.empty(limit),
+            )
+        obs, actions, rewards = self._buffers[key]
+        sim.set_state(s0.reshape(1, -1))
+        obs[0] = task.observe_one(sim)[0]
+        T, failed, reached, truncated, score, rechecked = self.kernel(
+            self.args, *self._arrays(actor), rng, limit, obs, actions, rewards, self.tol
+        )
+        self.rechecked += rechecked
+        score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
+        return {
+            "obs": obs[: T + 1].astype(np.float32),
+            "actions": actions[:T].copy(),
+            "env_rewards": rewards[:T].astype(np.float32),
+            "failed": bool(failed),
+            "reached": bool(reached),
+            "truncated": bool(truncated),
+            "score": score,
+        }
