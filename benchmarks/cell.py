@@ -282,9 +282,10 @@ VALIDATION_STATES = 200
 
 
 def validation_score(task: Any, policy: Any, n: int = VALIDATION_STATES) -> dict[str, Any]:
-    """The final policy on ``n`` validation states (``Task.validation_states``: the training
-    distribution on a stream of their own). Configurations are chosen by this, never by
-    the evaluation set (``python -m benchmarks.select``)."""
+    """A policy on ``n`` validation states (``Task.validation_states``: the training
+    distribution on a stream of their own). Configurations are chosen by the final
+    policy's (``python -m benchmarks.select``) and early-stopped policies by every
+    candidate's (:func:`choose_on_validation`), never by the evaluation set."""
     from rpcl.evaluation import rollout
 
     result = rollout(task, policy, task.validation_states(n), policy_name="validation")
