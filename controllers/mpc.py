@@ -32,7 +32,42 @@ from controllers.linear import linearize, regulator_weights
 from robots import RobotError, Task
 
 
-class CondensedQP:
+class SolveLog:
+    """Solve counts and times of a CasADi ``conic`` QP, shared by every QP controller here.
+
+    :meth:`timed_solve` calls the solver and never raises: a failed solve (the solver's
+    status, a non-finite solution or an exception) is counted in :attr:`failures` and
+    returns None. :attr:`solve_times` holds the wall time of every solve (s), for
+    ``benchmarks.mpc_timing``.
+    """
+
+    def reset_solve_log(self) -> None:
+        self.solves = 0
+        self.failures = 0
+        self.solve_times: list[float] = []
+
+    def timed_solve(
+        self, solver: Any, outputs: tuple[str, ...] = ("x",), **args: Any
+    ) -> dict[str, np.ndarray] | None:
+        """``solver(**args)``'s ``outputs`` as flat arrays, or None where the solve failed
+        (only ``x`` is checked for finiteness)."""
+        start = time.perf_counter()
+        try:
+            sol = solver(**args)
+            ok = bool(solver.stats()["success"])
+            out = {k: np.array(sol[k]).ravel() for k in outputs}
+            ok = ok and bool(np.all(np.isfinite(out["x"])))
+        except Exception:  # a solver crash must never end an evaluation
+            ok = False
+        self.solve_times.append(time.perf_counter() - start)
+        self.solves += 1
+        if not ok:
+            self.failures += 1
+            return None
+        return out
+
+
+class CondensedQP(SolveLog):
     """The condensed box-constrained MPC QP of a discrete linear model, one plan per row.
 
     Parameters
@@ -112,9 +147,7 @@ class CondensedQP:
         except RuntimeError as exc:
             raise RobotError(f"mpc: CasADi has no QP solver {solver!r}: {exc}") from None
         self.Q, self.R, self.P = Q, R, P
-        self.failures = 0
-        self.solves = 0
-        self.solve_times: list[float] = []
+        self.reset_solve_log()
         self.reset(0)
 
     def reset(self, batch_size: int) -> None:
@@ -145,21 +178,12 @@ class CondensedQP:
             args["x0"] = shifted.ravel()
             lam = np.vstack([self._lam[row, 1:], np.zeros((1, nu))])
             args["lam_x0"] = lam.ravel()
-        start = time.perf_counter()
-        try:
-            sol = self._solver(**args)
-            ok = bool(self._solver.stats()["success"])
-            plan = np.array(sol["x"]).reshape(N, nu)
-            lam_x = np.array(sol["lam_x"]).reshape(N, nu)
-            ok = ok and bool(np.all(np.isfinite(plan)))
-        except Exception:  # a solver crash must never end an evaluation
-            ok = False
-        self.solve_times.append(time.perf_counter() - start)
-        self.solves += 1
-        if not ok:
-            self.failures += 1
+        sol = self.timed_solve(self._solver, ("x", "lam_x"), **args)
+        if sol is None:
             plan = shifted if self._have_plan[row] else np.zeros((N, nu))
             lam_x = np.zeros((N, nu))
+        else:
+            plan, lam_x = sol["x"].reshape(N, nu), sol["lam_x"].reshape(N, nu)
         self._plan[row], self._lam[row], self._have_plan[row] = plan, lam_x, True
         return plan
 

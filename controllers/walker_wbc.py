@@ -27,7 +27,6 @@ states walked backwards and fell within 3.5 s; see ``controllers/README.md`` for
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +34,12 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import Demonstrator
+from controllers.mpc import SolveLog
 from controllers.walker_gait import ARTIFACT, Simbicon, load_artifact
 from robots import Task
 
 
-class WalkerWBC(Demonstrator):
+class WalkerWBC(SolveLog, Demonstrator):
     """Whole-body QP (CasADi) on the Pinocchio model, tracking the SIMBICON gait's targets.
 
     Parameters
@@ -97,9 +97,7 @@ class WalkerWBC(Demonstrator):
         self.solver_name = solver
         self.handover_strikes = int(handover_strikes)
         self._build()
-        self.solves = 0
-        self.failures = 0
-        self.solve_times: list[float] = []
+        self.reset_solve_log()
 
     def _build(self) -> None:
         # Constraint rows: 9 dynamics, 3 contact (equalities), then fz >= 0, 2 friction,
@@ -210,19 +208,10 @@ class WalkerWBC(Demonstrator):
         lbx = np.full(NX, -np.inf)
         ubx = np.full(NX, np.inf)
         lbx[NQ : NQ + NU], ubx[NQ : NQ + NU] = self.tau_low, self.tau_high
-        start = time.perf_counter()
-        try:
-            sol = self._qp(h=H, g=g, a=A, lba=lb, uba=ub, lbx=lbx, ubx=ubx)
-            ok = bool(self._qp.stats()["success"])
-            z = np.array(sol["x"]).ravel()
-            ok = ok and bool(np.all(np.isfinite(z)))
-        except Exception:  # a solver crash must never end an evaluation
-            ok = False
-        self.solve_times.append(time.perf_counter() - start)
-        self.solves += 1
-        if not ok:
-            self.failures += 1
+        sol = self.timed_solve(self._qp, h=H, g=g, a=A, lba=lb, uba=ub, lbx=lbx, ubx=ubx)
+        if sol is None:
             return None
+        z = sol["x"]
         self.last_qp = {"x": z, "a": A, "lba": lb, "uba": ub}  # for inspection and tests
         return z[NQ : NQ + NU]
 
