@@ -16,7 +16,9 @@ def hot_path_figures(steps: int = 20_000, repeats: int = 3) -> dict[str, Any]:
 
     On the cart-pole (B = 1), back to back: raw ``mj_step(frame_skip)``; the learner's
     sampling actor (``NumpyActor.sample`` + ``to_env``); ``CartPole.step``;
-    ``observe(get_state())``; and whole ``run_episode`` roll-outs. Best of ``repeats``.
+    ``observe(get_state())``; whole ``run_episode`` roll-outs; and the same roll-outs
+    compiled (:mod:`rpcl.fast`, what training runs where it is available). Best of
+    ``repeats``.
     """
     import mujoco
 
@@ -67,6 +69,19 @@ def hot_path_figures(steps: int = 20_000, repeats: int = 3) -> dict[str, Any]:
 
     parts = {"raw": raw, "acting": acting, "task_step": task_step, "observe": observing,
              "run_episode": episodes}  # fmt: skip
+    compiled = learner._compiled_episodes()
+    if compiled is not None and compiled.supports(learner.actor):
+
+        def compiled_episodes() -> int:
+            done = 0
+            rng = task.training_rng(1)
+            while done < steps:
+                s0 = task.sample_initial_states(rng, 1)[0]
+                done += len(compiled.run(learner.actor, learner.rng, s0)["actions"])
+            return done
+
+        compiled_episodes()  # numba compiles outside the timing
+        parts["compiled_episode"] = compiled_episodes
     best: dict[str, float] = {}
     best_cpu: dict[str, float] = {}
     for _ in range(max(1, repeats)):

@@ -145,7 +145,9 @@ def build_rows(fig: dict[str, Any]) -> list[dict[str, Any]]:
     hp = fig.get("hot_path")
     if hp:
         us = hp["us_per_step"]
-        for part in ("acting", "task_step", "observe", "run_episode"):
+        for part in ("acting", "task_step", "observe", "run_episode", "compiled_episode"):
+            if part not in us:
+                continue
             rows.append(figure_row(
                 f"hot path: {part} per step", us[part], "µs",
                 f"raw 1-copy mj_step {us['raw']:.2f} µs", hp["in_raw_steps"][part], "—", None,
@@ -262,13 +264,13 @@ def markdown_report(fig: dict[str, Any], rows: list[dict[str, Any]]) -> str:
             p = tr["profile"]
             parts += ["", (
                 f"Training: physics (mj_step) is {p['physics_share']:.0%} of the profiled time; "
-                f"acting (NumPy policy forward and sampling, one row per call) "
+                f"acting (policy forward and sampling) "
                 f"{p['acting_share']:.0%}, learning (torch updates, once per episode) "
                 f"{p['learning_share']:.0%}, bookkeeping {p['bookkeeping_share']:.0%} (of which "
-                f"the task wrapper around mj_step {p['env_wrapper_share']:.0%}). One control "
-                f"step costs {tr['us_per_step']:.1f} µs wall against "
-                f"{tr['raw_single_us_per_step']:.1f} µs for the raw mj_step: the per-step Python "
-                "and NumPy calls of a one-copy roll-out, not the physics, set the rate."
+                f"the task wrapper around mj_step {p['env_wrapper_share']:.0%}); compiled "
+                f"roll-outs {p.get('compiled_rollout_s', 0.0):.1f} s of it, split by estimate. "
+                f"One control step costs {tr['us_per_step']:.1f} µs wall against "
+                f"{tr['raw_single_us_per_step']:.1f} µs for the raw mj_step."
             )]  # fmt: skip
     if tr.get("profile"):
         p = tr["profile"]

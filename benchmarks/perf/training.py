@@ -25,14 +25,20 @@ _PHYSICS = {("~", "<built-in method mujoco._functions.mj_step>"),
             ("~", "<built-in method mujoco._functions.mj_forward>")}  # fmt: skip
 
 
-def _profile_groups(stats: pstats.Stats) -> dict[str, Any]:
+def _profile_groups(stats: pstats.Stats, compiled_physics_s: float = 0.0) -> dict[str, Any]:
     """Split a training profile into physics, acting, learning and bookkeeping.
 
     * physics: ``mujoco.mj_step`` and ``mujoco.mj_forward`` (C functions: their time is
-      their own);
+      their own), plus the physics inside the compiled roll-outs (below);
     * acting: inclusive time of ``NumpyActor.sample``/``greedy``/``to_env`` (the learner's
       policy forward and sampling), of the demonstrator's ``act`` (any ``act`` defined under
       ``controllers/``), and the own time of the ``act`` lambdas of ``rpcl/actor_critic.py``;
+      plus the rest of the compiled roll-outs;
+    * the compiled roll-outs (``rpcl.fast``'s ``episode``: physics, the policy's forward pass
+      and sampling and the task's step in one call that cProfile cannot see into) are split
+      by an estimate: their physics is the learner's environment steps times the raw
+      one-copy ``mj_step`` CPU time per control step (at most the call's own time), the
+      rest is counted as acting;
     * learning: inclusive time of ``ActorCritic.policy_step`` (rewards of the roll-out,
       returns, actor and critic losses, backward, optimiser steps, the NumPy actor refresh)
       and of ``RPCL._phi_step`` (the reward network's eq. 8 step);
@@ -47,11 +53,13 @@ def _profile_groups(stats: pstats.Stats) -> dict[str, Any]:
         filename, _, name = func
         return filename.replace(os.sep, "/"), name
 
-    physics = acting = learning = env = 0.0
+    physics = acting = learning = env = compiled = 0.0
     for func, (_cc, _nc, tt, ct, _callers) in raw.items():
         filename, name = where(func)
         if (filename, name) in _PHYSICS:
             physics += tt
+        elif filename.endswith("rpcl/fast.py") and name == "episode":
+            compiled += tt
         elif filename.endswith("rpcl/networks.py") and name in ("sample", "greedy", "to_env"):
             acting += ct
         elif "/controllers/" in filename and name == "act":
@@ -68,6 +76,9 @@ def _profile_groups(stats: pstats.Stats) -> dict[str, Any]:
             env += ct
         elif filename.endswith("robots/mujoco_task.py") and name in ("get_state", "set_state"):
             env += ct
+    inside = min(compiled, compiled_physics_s)  # the compiled roll-outs' physics (estimate)
+    physics += inside
+    acting += compiled - inside
     bookkeeping = total - physics - acting - learning
     share = (lambda x: x / total) if total > 0 else (lambda x: float("nan"))
     return {
@@ -82,7 +93,9 @@ def _profile_groups(stats: pstats.Stats) -> dict[str, Any]:
         "bookkeeping_share": share(bookkeeping),
         # Inside bookkeeping: the task wrapper around the simulator (step/observe/state copies
         # minus the physics inside them).
-        "env_wrapper_share": share(max(0.0, env - physics)),
+        "env_wrapper_share": share(max(0.0, env - (physics - inside))),
+        "compiled_rollout_s": compiled,
+        "compiled_physics_estimate_s": inside,
         "attribution": _profile_groups.__doc__.split("\n\n", 1)[1].strip(),
     }
 
@@ -188,7 +201,7 @@ def training_figures(
             / max(wall, 1e-9)
             * ran
             / max(1, int(prof_summary["episodes"])),
-            **_profile_groups(stats),
+            **_profile_groups(stats, int(prof_summary["env_steps"]) / raw_cpu),
             "top_functions": _top_functions(stats),
         },
     }

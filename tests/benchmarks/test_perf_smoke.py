@@ -33,6 +33,10 @@ def test_run_perf_tiny_writes_table_and_files(tmp_path):
     shares = [tr["profile"][f"{g}_share"] for g in ("physics", "acting", "learning", "bookkeeping")]
     assert abs(sum(shares) - 1.0) < 1e-9 and all(s >= 0 for s in shares[:3])
     assert set(fig["hot_path"]["in_raw_steps"]) >= {"acting", "task_step", "run_episode"}
+    # The cart-pole's roll-outs run compiled (rpcl.fast): timed, and split in the profile.
+    assert "compiled_episode" in fig["hot_path"]["in_raw_steps"]
+    p = tr["profile"]
+    assert 0 < p["compiled_physics_estimate_s"] <= p["compiled_rollout_s"]
     ctl = fig["control"]
     assert ("mpc" in ctl) or ctl["skipped"]
     if "mpc" in ctl:
