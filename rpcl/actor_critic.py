@@ -244,6 +244,9 @@ class ActorCritic(TrainingLoop):
         self._batch_sims: dict[int, Any] = {}  # batch size -> simulator (reward steps)
         self._compiled: CompiledEpisodes | bool | None = False  # not looked up yet
         self._sync_actor()
+        # Built (and compiled) here, before a training clock starts: the first episode's
+        # time is an episode's.
+        self._compiled_episodes()
 
     # -- acting ---------------------------------------------------------------------------
     def _sync_actor(self) -> None:
@@ -278,7 +281,7 @@ class ActorCritic(TrainingLoop):
 
     def _compiled_episodes(self) -> CompiledEpisodes | None:
         """The compiled roll-outs of :mod:`rpcl.fast` where the task has a compiled step
-        (built on the first episode: numba compiles for ~2 s), else ``None``."""
+        (built once, by the constructor: numba compiles for ~2 s per process), else ``None``."""
         if self._compiled is False:
             from rpcl.fast import CompiledEpisodes
 

@@ -70,14 +70,14 @@ def test_compiled_episode_is_run_episode(tol) -> None:
     assert compiled.rechecked == (steps if tol == 1.0 else 0)
 
 
-def test_training_takes_the_compiled_path_with_the_same_numbers() -> None:
+def test_training_takes_the_compiled_path_with_the_same_numbers(monkeypatch) -> None:
     task = load_task("cartpole")
     task.time_limit = 200
     config = default_config("cartpole", episodes=6, reward_source="constant")
 
     def run(compiled: bool):
+        monkeypatch.setattr(ActorCritic, "compiled_rollouts", compiled)
         learner = RPCL(task, config, None, seed=2)
-        learner.compiled_rollouts = compiled
         learner.train()
         return learner
 
@@ -93,4 +93,4 @@ def test_tasks_without_a_kernel_and_continuous_actors_stay_in_python() -> None:
     assert not CompiledEpisodes.available(load_task("mountaincar"), None)
     cont = load_task("cartpole-continuous")
     assert not CompiledEpisodes.available(cont, cont.make_simulator(1))
-    assert ActorCritic.compiled_rollouts
+    assert ActorCritic.compiled_rollouts  # on by default
