@@ -241,9 +241,12 @@ def early_stop_lines(res: Results) -> list[str]:
     """Which learner groups also report a policy early-stopped on validation states."""
     if not res.early_stop:
         return []
+    variants: dict[tuple[str, str], list[str]] = {}
+    for g in res.early_stop.values():
+        variants.setdefault((g.robot, g.method), []).append(g.variant)
     names = [
-        f"{g.robot} {g.method}" + ("" if g.variant == DEFAULT_VARIANT else f" [{g.variant}]")
-        for g in res.early_stop.values()
+        f"{robot} {method}" + ("" if vs == [DEFAULT_VARIANT] else f" [{', '.join(vs)}]")
+        for (robot, method), vs in variants.items()
     ]
     return [
         "* Early stopping on validation states (suite option `early_stop`): "
