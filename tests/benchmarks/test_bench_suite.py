@@ -129,15 +129,19 @@ def test_presets_parse_and_expand():
 
 
 def test_quick_preset_runs_the_papers_budgets():
-    """The quick preset trains at the paper's budgets E (as the paper preset states them) and
-    the walker with the paper's K = 200; only seeds, methods and evaluation states are cut."""
-    paper_e = {c.robot: c.episodes for c in expand(load_suite("paper")).cells if c.method == "rpcl"}
+    """The quick preset trains at the paper's budgets E (as the paper preset states them); only
+    seeds, methods, evaluation states and the walker's K are cut: K = 150 φ steps per reward
+    update, the stated reduction from the paper's 200 (the paper preset keeps 200) that fits
+    the 30 min target (presets/quick.toml, header)."""
+    paper = [c for c in expand(load_suite("paper")).cells if c.method == "rpcl"]
+    paper_e = {c.robot: c.episodes for c in paper}
+    assert {c.config["reward_steps"] for c in paper if c.robot == "walker"} == {200}
     quick = [c for c in expand(load_suite("quick")).cells if c.method in ("rpcl", "ac-env")]
     assert quick
     for cell in quick:
         assert cell.episodes == paper_e[cell.robot], cell.label
         if cell.robot == "walker":
-            assert cell.config["reward_steps"] == 200, cell.label
+            assert cell.config["reward_steps"] == 150, cell.label
 
 
 def test_preset_path_and_unknown(tmp_path):
