@@ -19,34 +19,16 @@ the floor's contact margin. In flight, one call does the ten substeps.
 
 from __future__ import annotations
 
-import ctypes
 import types
 from collections.abc import Callable
 from functools import cache
-from pathlib import Path
-from typing import Any
 
 import mujoco
 import numba
 import numpy as np
 
 from robots.crazyflie import attitude as _attitude
-
-
-@cache
-def _mj_step() -> Any:
-    """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` from the library the bindings load.
-
-    The pointers are declared as 64-bit integers (the ``_address`` of the bindings'
-    structs): numba passes those to C, and the calling convention is that of pointers.
-    """
-    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
-    if not libs:
-        raise ImportError("libmujoco.so not found beside the mujoco bindings")
-    fn = ctypes.CDLL(str(libs[0])).mj_step
-    fn.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
-    fn.restype = None
-    return fn
+from robots.mujoco_task import c_mj_step
 
 
 def _compiled(fn: Callable, **jitted: Callable) -> Callable:
@@ -65,7 +47,7 @@ def kernel() -> Callable:
     """The compiled control period (built and compiled once per process, ~1 s)."""
     rotation = numba.njit(cache=False)(_attitude._rotation_columns)
     attitude = _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
-    mj_step = _mj_step()
+    mj_step = c_mj_step()
 
     @numba.njit(cache=False)
     def period(
