@@ -378,31 +378,67 @@ class ActorCritic(TrainingLoop):
         returns = _discounted_cumsum(rewards.numpy().astype(np.float64), c.gamma, tail)
         returns_t = torch.as_tensor(returns, dtype=torch.float32)
 
-        values = self.critic(obs)
-        advantage = (returns_t - values).detach()
+        with torch.no_grad():
+            values = self.critic(obs)
+        if c.gae_lambda == 1.0:  # Monte-Carlo returns minus V̂ (Section 3.3)
+            advantage, targets = returns_t - values, returns_t
+        else:
+            advantage = gae_advantages(rewards, values, tail, c.gamma, c.gae_lambda)
+            targets = advantage + values  # the λ-returns
         if c.advantage_norm and T > 1:
             advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
-        dist = self.policy.distribution(obs)
-        log_prob = dist.log_prob(self._action_tensor(traj.actions))
-        actor_loss = actor_objective(
-            log_prob, advantage, dist.entropy(), c.entropy_coef, c.policy_loss
-        )
-        critic_loss = nn.functional.mse_loss(values, returns_t)
-        check_finite("policy loss", actor_loss, critic_loss)
+        actions = self._action_tensor(traj.actions)
+        old_log_prob = None
+        if c.ppo_clip is not None and c.policy_epochs > 1:
+            with torch.no_grad():
+                old_log_prob = self.policy.distribution(obs).log_prob(actions)
 
-        self.policy_opt.zero_grad()
-        actor_loss.backward()
-        self.policy_opt.step()
-        self.critic_opt.zero_grad()
-        critic_loss.backward()
-        self.critic_opt.step()
+        actor_losses, critic_losses = [], []
+        for batch in self._minibatches(T, c.policy_epochs):
+            dist = self.policy.distribution(obs[batch])
+            log_prob = dist.log_prob(actions[batch])
+            if old_log_prob is None:  # one pass: the plain policy gradient of line 18
+                actor_loss = actor_objective(
+                    log_prob, advantage[batch], dist.entropy(), c.entropy_coef, c.policy_loss
+                )
+            else:
+                actor_loss = clipped_objective(
+                    log_prob,
+                    old_log_prob[batch],
+                    advantage[batch],
+                    dist.entropy(),
+                    c.entropy_coef,
+                    c.policy_loss,
+                    c.ppo_clip,
+                )
+            check_finite("policy loss", actor_loss)
+            self.policy_opt.zero_grad()
+            actor_loss.backward()
+            self.policy_opt.step()
+            actor_losses.append(actor_loss.item())
+        for batch in self._minibatches(T, c.critic_epochs):
+            critic_loss = nn.functional.mse_loss(self.critic(obs[batch]), targets[batch])
+            check_finite("critic loss", critic_loss)
+            self.critic_opt.zero_grad()
+            critic_loss.backward()
+            self.critic_opt.step()
+            critic_losses.append(critic_loss.item())
         check_finite_params("policy", self.policy, self.critic)
         self._sync_actor()
         return {
-            "actor_loss": actor_loss.item(),
-            "critic_loss": critic_loss.item(),
+            "actor_loss": actor_losses[0],
+            "critic_loss": critic_losses[0],
             "learned_return": float(returns[0]) if T else 0.0,
         }
+
+    def _minibatches(self, T: int, epochs: int) -> list[slice | torch.Tensor]:
+        """Index sets of the gradient steps of one policy step: ``epochs`` passes over the
+        episode's ``T`` steps, each split into ``policy_minibatches`` random minibatches
+        (torch's generator); one pass of one batch is the whole episode, in order."""
+        m = min(self.config.policy_minibatches, max(T, 1))
+        if m == 1:
+            return [slice(None)] * epochs
+        return [chunk for _ in range(epochs) for chunk in torch.tensor_split(torch.randperm(T), m)]
 
     def _action_tensor(self, actions: np.ndarray) -> torch.Tensor:
         if self.task.action_spec.discrete:
@@ -475,6 +511,81 @@ def actor_objective(
     """
     reduce = torch.mean if policy_loss == "mean" else torch.sum
     return -reduce(log_prob * advantage) - entropy_coef * reduce(entropy)
+
+
+def clipped_objective(
+    log_prob: torch.Tensor,
+    old_log_prob: torch.Tensor,
+    advantage: torch.Tensor,
+    entropy: torch.Tensor,
+    entropy_coef: float,
+    policy_loss: str,
+    clip: float,
+) -> torch.Tensor:
+    """PPO's clipped surrogate (Schulman et al. 2017, eq. 7) as a loss, with the entropy bonus.
+
+    ``−reduce_t(min(r_t Â_t, clip(r_t, 1 − ε, 1 + ε) Â_t)) − c_H · reduce_t(H[π(·|s_t)])``
+    with ``r_t = π_θ(a_t|s_t) / π_old(a_t|s_t)``, reduced as :func:`actor_objective`
+    reduces. At ``θ = θ_old`` its gradient is :func:`actor_objective`'s: the clip only
+    stops a step's reuse of one episode's data once the ratio has left ``[1 − ε, 1 + ε]``
+    in the advantage's direction.
+
+    Parameters
+    ----------
+    log_prob, old_log_prob
+        ``log π(a_t|s_t)`` under the current policy (with gradient) and under the policy
+        that collected the episode.
+    advantage
+        ``Â_t``.
+    entropy
+        ``H[π(·|s_t)]`` under the current policy.
+    entropy_coef
+        ``c_H``.
+    policy_loss
+        ``"mean"`` or ``"sum"`` over the steps.
+    clip
+        ε, the ratio's half-width.
+
+    Returns
+    -------
+    torch.Tensor
+        The scalar loss.
+    """
+    reduce = torch.mean if policy_loss == "mean" else torch.sum
+    ratio = torch.exp(log_prob - old_log_prob)
+    surrogate = torch.minimum(ratio * advantage, ratio.clamp(1 - clip, 1 + clip) * advantage)
+    return -reduce(surrogate) - entropy_coef * reduce(entropy)
+
+
+def gae_advantages(
+    rewards: torch.Tensor, values: torch.Tensor, tail: float, gamma: float, lam: float
+) -> torch.Tensor:
+    """GAE(λ) (Schulman et al. 2016): ``Â_t = Σ_{j≥t} (γλ)^(j−t) δ_j`` with the TD errors
+    ``δ_t = r_t + γ V̂(s_{t+1}) − V̂(s_t)``.
+
+    Parameters
+    ----------
+    rewards
+        ``r_0..r_{T−1}``.
+    values
+        ``V̂(s_0..s_{T−1})``.
+    tail
+        The value after the last transition, as the Monte-Carlo return's tail: ``V̂(s_T)``
+        at a bootstrapped time limit, the absorbed value of a held terminal state, else 0.
+    gamma, lam
+        γ and λ; λ = 1 gives the Monte-Carlo return minus ``V̂(s_t)``, λ = 0 the one-step
+        TD error.
+
+    Returns
+    -------
+    torch.Tensor
+        ``Â_0..Â_{T−1}`` (float32, no gradient).
+    """
+    r = rewards.detach().numpy().astype(np.float64)
+    v = values.detach().numpy().astype(np.float64)
+    following = np.append(v[1:], tail)
+    delta = r + gamma * following - v
+    return torch.as_tensor(_discounted_cumsum(delta, gamma * lam, 0.0), dtype=torch.float32)
 
 
 def make_optimizer(kind: str, module: nn.Module, lr: float, weight_decay: float = 0.0):

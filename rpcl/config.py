@@ -106,6 +106,22 @@ class RPCLConfig:
     # is not isolated yet.
     init_log_std: float | None = None
     policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
+    # How much one episode teaches θ and V̂. Algorithm 1 takes one actor and one critic step
+    # per episode (lines 17-18), so E episodes are E gradient steps: on the drone (E = 279)
+    # that is too few for the actor to learn a landing from the env reward (docs/protocol.md,
+    # "The actor-critic's step per episode"). policy_epochs > 1 takes that many passes over
+    # the episode's steps; with ppo_clip set, passes after the first follow PPO's clipped
+    # ratio (Schulman et al. 2017) so reuse stays near the policy that collected the data
+    # (None: every pass the plain policy gradient of line 18). critic_epochs: passes of the
+    # critic's regression to the returns. policy_minibatches splits each pass of both into
+    # that many random minibatches (torch's generator). gae_lambda: Â_t by GAE(λ)
+    # (Schulman et al. 2016) and V̂ regressed to the λ-returns; 1 is Section 3.3's
+    # Monte-Carlo return minus V̂. The defaults (1, None, 1, 1, 1.0) are Algorithm 1's step.
+    policy_epochs: int = 1
+    ppo_clip: float | None = None
+    critic_epochs: int = 1
+    policy_minibatches: int = 1
+    gae_lambda: float = 1.0
     # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
     # "utility" stops once the learner's stereo utility has matched the demonstrations',
     # D = U(τ⁺) − U(τ*) ≥ 0 under the φ the policy was trained on (read before each φ step,
@@ -175,7 +191,16 @@ def validate(c: RPCLConfig) -> None:
     for name in ("min_episodes",):
         if getattr(c, name) < 0:
             bad(name, "must be >= 0")
-    for name in ("reward_steps", "episodes", "n_samples", "capacity", "stop_patience"):
+    for name in (
+        "reward_steps",
+        "episodes",
+        "n_samples",
+        "capacity",
+        "stop_patience",
+        "policy_epochs",
+        "critic_epochs",
+        "policy_minibatches",
+    ):
         if getattr(c, name) < 1:
             bad(name, "must be >= 1")
     if c.n_samples > c.capacity:
@@ -194,6 +219,10 @@ def validate(c: RPCLConfig) -> None:
         c.reward_grad_clip > 0 and math.isfinite(c.reward_grad_clip)
     ):
         bad("reward_grad_clip", "the gradient-norm bound must be a finite number > 0 (None: off)")
+    if c.ppo_clip is not None and not (0.0 < c.ppo_clip < 1.0):
+        bad("ppo_clip", "the ratio's clip ε must be in (0, 1) (None: no clip)")
+    if not 0.0 <= c.gae_lambda <= 1.0:
+        bad("gae_lambda", "λ must be in [0, 1] (1: Monte-Carlo returns)")
     if not 0.0 <= c.demo_epsilon <= 1.0:
         bad("demo_epsilon", "a probability must be in [0, 1]")
     for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
