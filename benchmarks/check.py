@@ -204,6 +204,8 @@ def evaluate_expectation(res: Any, e: Expectation) -> Outcome:
     if isinstance(measured, float) and math.isnan(measured):
         return Outcome(e, False, measured, "-", "the metric is undefined (NaN) here")
     if e.reference is not None:
+        if e.reference <= 0:  # measured * ratio would move the bound past the reference
+            return Outcome(e, False, measured, "-", "a ratio bound needs a reference > 0")
         checks = []
         if e.min_ratio is not None:
             bound = e.reference * e.min_ratio if hib else e.reference / e.min_ratio

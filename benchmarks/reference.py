@@ -9,7 +9,8 @@ these rules (stated again in the file it writes):
   ``min_ratio`` of the measured one (0.7 with two or more seeds, 0.5 with one;
   direction-aware). A group whose mean is at the task's worst score (within 2 % of the
   distance from the worst to the reference demonstrator: nothing learned) gets no score
-  expectation, since there is nothing to regress from.
+  expectation, since there is nothing to regress from; nor does a group whose mean is
+  ≤ 0, where a ratio would bound the wrong side.
 * Demonstrators are deterministic: their mean is held to 1 % (and their share of states
   already at the task's best score, where the task has one).
 * RPCL (any variant) where it strictly beats the demonstrator on part of the states: its
@@ -103,6 +104,9 @@ def build_reference(out: str | Path, note: str = "") -> str:
             if abs(s["mean"] - worst) <= 0.02 * scale:
                 summary[-1] += "  (at the worst score: no score expectation)"
                 continue
+        if s["mean"] <= 0:  # a ratio of a score ≤ 0 bounds the wrong side (the walker's)
+            summary[-1] += "  (score <= 0: a ratio bound is undefined; no score expectation)"
+            continue
         ratio = 0.7 if len(g.records) >= 2 else 0.5
         blocks.append(
             _expect(

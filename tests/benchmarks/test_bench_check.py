@@ -51,6 +51,20 @@ def test_missing_results_and_bad_reference(tmp_path):
         check(tmp_path / "empty", write_reference(tmp_path))
 
 
+def test_a_ratio_bound_on_a_reference_not_above_zero_fails(tmp_path):
+    """measured ≥ 0.7 · reference bounds the wrong side of a negative reference (the walker's
+    scores): such an expectation fails with a reason instead of checking nothing sensible."""
+    out = tmp_path / "results"
+    fake_store(out, [np.full(10, 1000.0)])
+    ref = tmp_path / "r.toml"
+    ref.write_text(
+        '[[expect]]\nrobot = "cartpole"\nmethod = "rpcl"\nmetric = "mean"\n'
+        "reference = -0.46\nmin_ratio = 0.7\n"
+    )
+    ok, outcomes = check(out, ref, reps=20)
+    assert not ok and "reference > 0" in outcomes[0].detail
+
+
 def test_report_from_a_store(tmp_path):
     out = tmp_path / "results"
     fake_store(out, [np.full(10, 1000.0), np.full(10, 900.0)])
