@@ -24,7 +24,15 @@ def chosen_text(rec: CellRecord) -> str:
     if episode is None:
         return f"final ({final})" if final else "final"
     same = any(s.episode == episode and s.summary.get("same_as_final") for s in rec.snapshots)
-    return (f"{episode} of {final}" if final else str(episode)) + (" (= final)" if same else "")
+    text = (f"{episode} of {final}" if final else str(episode)) + (" (= final)" if same else "")
+    return text + (" (all tie)" if _all_tie(choice) else "")
+
+
+def _all_tie(choice: dict[str, Any]) -> bool:
+    """Every candidate scored the same on validation: the rule's last tie-break (the
+    earliest) chose, not the scores — a choice where nothing was told apart."""
+    scores = {(c.get("success_rate"), c.get("score_mean")) for c in choice.get("validation") or []}
+    return len(choice.get("validation") or []) > 1 and len(scores) == 1
 
 
 def _chosen_validation(rec: CellRecord) -> dict[str, Any]:
@@ -177,7 +185,8 @@ def table_early_stop(res: Results) -> EarlyStopTable:
         "(`benchmarks.cell.choose_on_validation`; `python -m benchmarks.early_stop` does "
         "the same on any run directory).",
         "Chosen episode `final (E)`, or a snapshot marked `(= final)` (its weights are the "
-        "final checkpoint's): the two policies are the same. Cells: mean ± std over seeds × "
+        "final checkpoint's): the two policies are the same; `(all tie)`: every candidate "
+        "scored the same on validation, so the earliest was taken. Cells: mean ± std over seeds × "
         "evaluation states; success: share of (seed, state) pairs that succeed.",
     ]
     t = EarlyStopTable(

@@ -237,3 +237,21 @@ def test_a_cell_stored_without_early_stopping_is_not_reported_with_it(tmp_path):
         trains = [r for r in store.records() if r.kind == "train"]
     assert [r.early_stop is not None for r in trains] == [False, True]
     assert len(collect(out).early_stop) == 1
+
+
+def test_chosen_text_says_when_every_candidate_tied():
+    """A choice among candidates that all scored the same is the rule's tie-break, not a
+    selection: the table says so."""
+    from types import SimpleNamespace
+
+    from benchmarks.tables.early_stop import chosen_text
+
+    def record(validation):
+        choice = {"chosen_episode": 500, "final_episode": 5000, "validation": validation}
+        ev = SimpleNamespace(summary={"early_stop": choice})
+        return SimpleNamespace(early_stop=ev, cell={"episodes": 5000}, snapshots=[])
+
+    tie = [{"episode": e, "success_rate": 0.0, "score_mean": 1000.0} for e in (500, 1000, None)]
+    assert chosen_text(record(tie)) == "500 of 5000 (all tie)"
+    apart = [*tie[:2], {"episode": None, "success_rate": 0.5, "score_mean": 400.0}]
+    assert chosen_text(record(apart)) == "500 of 5000"
