@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -278,6 +279,21 @@ class Task(ABC):
         Overridable, like :meth:`step_one`, with the same values.
         """
         return self.observe(sim.get_state())
+
+    def one_copy_kernel(self, sim: Simulator) -> tuple[Callable, tuple] | None:
+        """A compiled one-copy control step for training roll-outs, or ``None`` (the default:
+        training steps through :meth:`step_one` and :meth:`observe_one`).
+
+        A task that has one returns ``(step, args)``: ``step`` a numba-compiled function
+        ``step(args, action, obs) -> (reward, score, failed, reached)`` that takes one
+        control step of ``sim`` (the one-copy simulator ``args`` was built from, whose state
+        it reads and writes in place) with the action's one value ``action`` (a float: the
+        index of a discrete action, the value of a one-dimensional continuous one) and
+        writes the observation after the step into the row ``obs``. It must give exactly
+        what :meth:`step_one` then :meth:`observe_one` give, bit for bit
+        (``tests/robots/test_one_copy.py``); :mod:`rpcl.fast` runs whole episodes through it.
+        """
+        return None
 
     def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
         """Score added at the end of each episode (zero unless the task overrides it)."""

@@ -323,21 +323,6 @@ class MujocoTask(Task):
         """Per-copy offset added to ``qpos`` (non-zero for free joints of spaced copies)."""
         return np.zeros((batch_size, self.model.nq))
 
-    def one_copy_kernel(self, sim: MujocoSimulator) -> tuple[Callable, tuple] | None:
-        """A compiled one-copy control step for training roll-outs, or ``None`` (the default:
-        training steps through :meth:`step_one` and :meth:`observe_one`).
-
-        A task that has one returns ``(step, args)``: ``step`` a numba-compiled function
-        ``step(args, action, obs) -> (reward, score, failed, reached)`` that takes one
-        control step of ``sim`` (the one-copy simulator ``args`` was built from) with the
-        action's one value ``action`` (a float: the index of a discrete action, the value
-        of a one-dimensional continuous one) and writes the observation after the step
-        into the row ``obs``. It must give exactly what :meth:`step_one` then
-        :meth:`observe_one` give, bit for bit (``tests/robots/test_one_copy.py``);
-        :mod:`rpcl.fast` runs whole episodes through it.
-        """
-        return None
-
     def pinocchio_model(self) -> Any:
         """The Pinocchio model of the same MJCF, with the MJCF's gravity.
 

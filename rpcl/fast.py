@@ -4,7 +4,7 @@
 step around the physics (the policy's forward pass, the sampling, the task's step and
 observation, the lists of the trajectory): on the cart-pole ~15 µs a step against ~2 µs of
 ``mj_step``. Where the task has a compiled one-copy step
-(:meth:`robots.mujoco_task.MujocoTask.one_copy_kernel`), :class:`CompiledEpisodes` runs the
+(:meth:`robots.base.Task.one_copy_kernel`), :class:`CompiledEpisodes` runs the
 episode loop in numba instead, and gives the same :class:`~rpcl.actor_critic.Trajectory`
 bit for bit (``tests/rpcl/test_fast.py``, ``tests/test_fingerprint.py``):
 
@@ -127,7 +127,7 @@ def _exact_action(logits: np.ndarray, u01: float) -> int:
 @cache
 def episode_kernel(step: Callable) -> Callable:
     """The compiled episode loop around one task's compiled ``step`` (see
-    :meth:`robots.mujoco_task.MujocoTask.one_copy_kernel`), compiled on first use."""
+    :meth:`robots.base.Task.one_copy_kernel`), compiled on first use."""
     import math
 
     import numba

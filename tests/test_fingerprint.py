@@ -89,29 +89,40 @@ def cpu_kind() -> str:
     return f"{model} [{' '.join(vector)}]"
 
 
-# Where the hashes were recorded; on another kind of CPU the test is skipped, not failed:
-# re-record there (python -m tests.test_fingerprint, from the repository root; run as a file,
-# tests/ would come first on sys.path and its folder tests/robots would stand in for robots)
-# on unchanged code, then compare.
-RECORDED_ON = "Intel(R) Xeon(R) Processor [avx avx2 avx512bw avx512dq avx512f avx512vl fma]"
-
-EXPECTED: dict[str, str] = {
-    "cartpole": "c647eae26d10cd50",
-    "cartpole-continuous": "92b13b6085a5785b",
-    "crazyflie": "951eb63dca8525bd",
-    "crazyflie-continuous": "21b1075085c8920c",
-    "mountaincar": "4f0d60fc2a9a7821",
-    "mountaincar-continuous": "97a3c3a466d4d1a2",
-    "walker": "2942a05972773fd4",
+# The hashes per kind of CPU they were recorded on; on another kind the test is skipped, not
+# failed: record there (python -m tests.test_fingerprint, from the repository root; run as a
+# file, tests/ would come first on sys.path and its folder tests/robots would stand in for
+# robots) on unchanged code, add them here, then compare. The AMD set was recorded on main at
+# 9bb548c, the Intel set as the module docstring says.
+EXPECTED_BY_CPU: dict[str, dict[str, str]] = {
+    "Intel(R) Xeon(R) Processor [avx avx2 avx512bw avx512dq avx512f avx512vl fma]": {
+        "cartpole": "c647eae26d10cd50",
+        "cartpole-continuous": "92b13b6085a5785b",
+        "crazyflie": "951eb63dca8525bd",
+        "crazyflie-continuous": "21b1075085c8920c",
+        "mountaincar": "4f0d60fc2a9a7821",
+        "mountaincar-continuous": "97a3c3a466d4d1a2",
+        "walker": "2942a05972773fd4",
+    },
+    "AMD EPYC [avx avx2 avx512bw avx512dq avx512f avx512vl fma]": {
+        "cartpole": "e0161e7cc4f771b5",
+        "cartpole-continuous": "b17c6cac301693bb",
+        "crazyflie": "bcc1e4363b1ba450",
+        "crazyflie-continuous": "367245472ebc3a81",
+        "mountaincar": "e41c2b9243a78d5f",
+        "mountaincar-continuous": "e15e22d99aca6fd1",
+        "walker": "22f202f6703f6139",
+    },
 }
 
 
 @pytest.mark.skipif(
-    cpu_kind() != RECORDED_ON, reason=f"fingerprints recorded on {RECORDED_ON}, not {cpu_kind()}"
+    cpu_kind() not in EXPECTED_BY_CPU,
+    reason=f"no fingerprints recorded on {cpu_kind()} (recorded: {sorted(EXPECTED_BY_CPU)})",
 )
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_training_fingerprint(case: str) -> None:
-    assert fingerprint(*CASES[case]) == EXPECTED[case]
+    assert fingerprint(*CASES[case]) == EXPECTED_BY_CPU[cpu_kind()][case]
 
 
 if __name__ == "__main__":  # print the fingerprints (to record them)

@@ -11,6 +11,7 @@ adds the fixed initial-state set, start-state control and the score.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from gymnasium.envs.classic_control.continuous_mountain_car import Continuous_MountainCarEnv
@@ -58,7 +59,9 @@ class MountainCarBatch(Simulator):
     Each of those is reproduced below, so the batch equals gymnasium bit for bit.
 
     One copy (``B = 1``, training roll-outs) runs gymnasium's scalar arithmetic directly:
-    the same numbers without the per-call cost of NumPy on arrays of one element.
+    the same numbers without the per-call cost of NumPy on arrays of one element. Its
+    discrete state lives in the float64 array ``one`` (position, velocity), which the
+    compiled step (:mod:`robots.mountaincar.fast`) reads and writes in place.
     """
 
     def __init__(self, continuous: bool, batch_size: int, goal_velocity: float = 0.0):
@@ -76,12 +79,16 @@ class MountainCarBatch(Simulator):
         self.dtype = np.float32 if continuous else np.float64
         self.position = np.zeros(batch_size, dtype=self.dtype)
         self.velocity = np.zeros(batch_size, dtype=self.dtype)
-        # One copy: the state as gymnasium's scalars (float, or np.float32 when continuous).
+        # One copy: the state as gymnasium's scalars, np.float32 when continuous; discrete,
+        # Python floats kept in the array ``one``.
         self._p: float = 0.0
         self._v: float = 0.0
+        self.one = np.zeros(2)
 
     def get_state(self) -> np.ndarray:
         if self.batch_size == 1:
+            if not self.continuous:
+                return self.one[None].copy()
             return np.array([[self._p, self._v]], dtype=np.float64)
         return np.stack([self.position, self.velocity], axis=1).astype(np.float64)
 
@@ -90,7 +97,10 @@ class MountainCarBatch(Simulator):
         if self.batch_size == 1:
             if rows is None or rows[0]:
                 row = np.array(state[0], dtype=self.dtype)
-                self._p, self._v = (row[0], row[1]) if self.continuous else map(float, row)
+                if self.continuous:
+                    self._p, self._v = row[0], row[1]
+                else:
+                    self.one[:] = row
             return
         cast = state.astype(self.dtype)
         if rows is None:
@@ -165,6 +175,7 @@ class MountainCarBatch(Simulator):
             self._p, self._v = np.float32(position), np.float32(velocity)
             return reward, terminated
         a = int(np.asarray(action).reshape(-1)[0])
+        position, velocity = self.one.tolist()
         velocity += (a - 1) * self.force + math.cos(3 * position) * (-self.gravity)
         velocity = min(max(velocity, -self.max_speed), self.max_speed)  # np.clip of a float
         position += velocity
@@ -172,7 +183,7 @@ class MountainCarBatch(Simulator):
         if position == self.min_position and velocity < 0:
             velocity = 0.0
         terminated = position >= self.goal_position and velocity >= self.goal_velocity
-        self._p, self._v = position, velocity
+        self.one[0], self.one[1] = position, velocity
         return -1.0, terminated
 
 
@@ -247,6 +258,17 @@ class MountainCar(Task):
 
     def observe_one(self, sim: Simulator) -> np.ndarray:
         return sim.get_state()  # a new (1, 2) array, as observe() copies
+
+    def one_copy_kernel(self, sim: Simulator) -> tuple[Callable, tuple] | None:
+        """:meth:`step_one` and :meth:`observe_one` compiled as one step
+        (:mod:`robots.mountaincar.fast`) on the one copy's state array; discrete only."""
+        if not (isinstance(sim, MountainCarBatch) and sim.batch_size == 1 and not sim.continuous):
+            return None
+        from robots.mountaincar.fast import step_kernel  # numba compiles it on first use
+
+        constants = (sim.force, sim.gravity, sim.max_speed, sim.min_position)
+        goal = (sim.max_position, sim.goal_position, sim.goal_velocity)
+        return step_kernel(*(float(c) for c in (*constants, *goal))), (sim.one,)
 
     def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
         reward, reached = sim.step(action)

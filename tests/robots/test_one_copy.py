@@ -51,9 +51,9 @@ def test_step_one_and_observe_one_equal_the_batch_code(task_id):
     assert steps > 20
 
 
-@pytest.mark.parametrize("task_id", ["cartpole", "cartpole-continuous"])
+@pytest.mark.parametrize("task_id", ["cartpole", "cartpole-continuous", "mountaincar"])
 def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
-    """The compiled step (``MujocoTask.one_copy_kernel``, rpcl.fast's episodes) is
+    """The compiled step (``Task.one_copy_kernel``, rpcl.fast's episodes) is
     ``step_one`` then ``observe_one``, bit for bit."""
     pytest.importorskip("numba")
     task = load_task(task_id)
@@ -77,6 +77,9 @@ def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
     assert steps > 20
 
 
-def test_tasks_without_a_compiled_step_say_so():
-    task = load_task("walker")
+@pytest.mark.parametrize("task_id", ["walker", "mountaincar-continuous"])
+def test_tasks_without_a_compiled_step_say_so(task_id):
+    task = load_task(task_id)
     assert task.one_copy_kernel(task.make_simulator(1)) is None
+    if task.name == "mountaincar":  # and a batch never has one
+        assert load_task("mountaincar").one_copy_kernel(task.make_simulator(2)) is None

@@ -47,15 +47,16 @@ def test_forward_kernel_is_numpy_actor_forward_bit_for_bit(inputs, hidden, actio
 
 
 @pytest.mark.parametrize("tol", [None, 1.0])  # 1.0: every action decided by NumPy's exp
-def test_compiled_episode_is_run_episode(tol) -> None:
-    task = load_task("cartpole")
+@pytest.mark.parametrize("task_id", ["cartpole", "mountaincar"])
+def test_compiled_episode_is_run_episode(task_id, tol) -> None:
+    task = load_task(task_id)
     task.time_limit = 400
     sim = task.make_simulator(1)
     compiled = CompiledEpisodes(task, sim)
     if tol is not None:
         compiled.tol = tol
     torch.manual_seed(1)
-    policy = Policy(4, (32,), task.action_spec)
+    policy = Policy(task.observation_dim, (32,), task.action_spec)
     policy.net[0].set(*task.observation_normalizer())
     actor = NumpyActor(policy)
     s0 = task.sample_initial_states(np.random.default_rng(5), 6)
@@ -90,7 +91,9 @@ def test_training_takes_the_compiled_path_with_the_same_numbers(monkeypatch) -> 
 
 
 def test_tasks_without_a_kernel_and_continuous_actors_stay_in_python() -> None:
-    assert not CompiledEpisodes.available(load_task("mountaincar"), None)
-    cont = load_task("cartpole-continuous")
-    assert not CompiledEpisodes.available(cont, cont.make_simulator(1))
+    walker = load_task("walker")
+    assert not CompiledEpisodes.available(walker, walker.make_simulator(1))
+    for task_id in ("cartpole-continuous", "mountaincar-continuous"):
+        cont = load_task(task_id)
+        assert not CompiledEpisodes.available(cont, cont.make_simulator(1))
     assert ActorCritic.compiled_rollouts  # on by default
