@@ -1,4 +1,4 @@
-"""Compiled one-copy training roll-outs: a whole episode of a discrete policy in one call.
+"""Compiled one-copy training roll-outs: a whole sampled episode of a policy in one call.
 
 :func:`rpcl.actor_critic.run_episode` costs a dozen small NumPy and Python calls per control
 step around the physics (the policy's forward pass, the sampling, the task's step and
@@ -19,11 +19,18 @@ bit for bit (``tests/rpcl/test_fast.py``, ``tests/test_fingerprint.py``):
   action differs only where the draw lies within such a rounding of a CDF boundary, so
   where it lies within 1e-9 of one (relative), the step's action is computed again by
   :func:`~rpcl.networks.categorical_one` itself (NumPy's ``exp``), in object mode;
+* a Gaussian policy's sample (one action dimension) as :meth:`rpcl.networks.NumpyActor.sample`
+  then ``to_env`` draw it: the same ``rng.standard_normal()`` (numba's generator methods
+  are NumPy's algorithms on the generator's own state), its standard deviation
+  ``exp(clip(log σ))`` computed by NumPy itself in object mode (libm's ``exp`` and NumPy's
+  differ in the last bit on ~5 % of inputs, and a continuous action has no boundary to
+  recheck near), the mean plus σ times the draw, and the clip to the action bounds;
 * the task's step and observation compiled by the task, which must equal its
   ``step_one`` and ``observe_one``.
 
-Only discrete sampled roll-outs run here (the learner's episodes and the sampled θ⁺
-roll-outs); greedy and continuous actors, and tasks without a kernel, keep the Python loop.
+Only sampled roll-outs run here (the learner's episodes and the sampled θ⁺ roll-outs) of
+discrete policies and of one-dimensional Gaussian ones; greedy actors, wider actions and
+tasks without a kernel keep the Python loop.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from robots import Task
-from rpcl.networks import NumpyActor, categorical_one
+from rpcl.networks import LOG_STD_MAX, LOG_STD_MIN, NumpyActor, categorical_one
 
 # Relative distance of a draw from a CDF boundary under which the action is recomputed with
 # NumPy's exp (libm's and NumPy's differ by a few units in the last place, ~1e-16).
@@ -197,6 +204,61 @@ def episode_kernel(step: Callable) -> Callable:
     return episode
 
 
+def _numpy_std(log_std: float) -> float:
+    """σ of :meth:`rpcl.networks.NumpyActor.sample` for one row, with NumPy's own ``exp``."""
+    return float(np.exp(np.clip(np.array([[log_std]]), LOG_STD_MIN, LOG_STD_MAX))[0, 0])
+
+
+@cache
+def gaussian_episode_kernel(step: Callable) -> Callable:
+    """The compiled episode loop of a one-dimensional Gaussian policy around one task's
+    compiled ``step`` (as :func:`episode_kernel` for a discrete one), compiled on first use."""
+    import numba
+
+    forward = forward_kernel()
+
+    @numba.njit(cache=False)
+    def episode(
+        args: tuple,
+        center: np.ndarray,
+        inv_scale: np.ndarray,
+        weights: tuple,
+        biases: tuple,
+        hidden: tuple,
+        x: np.ndarray,
+        bounds: np.ndarray,
+        rng: np.random.Generator,
+        limit: int,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+    ) -> tuple[int, bool, bool, bool, float, int]:
+        out = hidden[len(hidden) - 1]  # (mean, log σ)
+        low, high = bounds[0], bounds[1]
+        failed = reached = truncated = False
+        score = 0.0
+        T = 0
+        for t in range(limit):
+            forward(obs[t], center, inv_scale, weights, biases, hidden, x)
+            log_std = out[1]
+            with numba.objmode(std="float64"):
+                std = _numpy_std(log_std)
+            raw = out[0] + std * rng.standard_normal()
+            a = low if raw < low else (high if raw > high else raw)  # np.clip: NaN stays
+            reward, gained, failed, reached = step(args, a, obs[t + 1])
+            actions[t, 0] = a
+            rewards[t] = reward
+            score += gained
+            T = t + 1
+            if failed or reached:
+                reached = not failed
+                break
+            truncated = t == limit - 1
+        return T, failed, reached, truncated, score, 0
+
+    return episode
+
+
 class CompiledEpisodes:
     """Compiled roll-outs of one task's one-copy simulator (see the module docstring).
 
@@ -210,8 +272,9 @@ class CompiledEpisodes:
 
     def __init__(self, task: Task, sim: Any) -> None:
         self.task, self.sim = task, sim
-        self.step, self.args = task.one_copy_kernel(sim)  # type: ignore[attr-defined]
+        self.step, self.args = task.one_copy_kernel(sim)
         self.kernel = episode_kernel(self.step)
+        self.gaussian_kernel = gaussian_episode_kernel(self.step)
         self.rechecked = 0  # steps whose action NumPy's exp decided (for the tests)
         self.tol = BOUNDARY_TOL  # a test sets 1.0: every action then decided by NumPy
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
@@ -220,20 +283,23 @@ class CompiledEpisodes:
 
     @staticmethod
     def available(task: Task, sim: Any) -> bool:
-        """Whether ``task`` has a compiled one-copy step and NumPy's BLAS is reachable."""
-        hook = getattr(task, "one_copy_kernel", None)
-        if hook is None or not task.action_spec.discrete:
+        """Whether ``task`` has a compiled one-copy step and NumPy's BLAS is reachable (and the
+        action is discrete or one-dimensional)."""
+        spec = task.action_spec
+        if not (spec.discrete or tuple(spec.shape) == (1,)):
             return False
         try:
             import numba  # noqa: F401
         except ImportError:
             return False
-        return numpy_dgemv() is not None and hook(sim) is not None
+        return numpy_dgemv() is not None and task.one_copy_kernel(sim) is not None
 
     @staticmethod
     def supports(actor: NumpyActor) -> bool:
-        """A discrete actor whose every layer is a row times a matrix (both sides > 1)."""
-        return actor.discrete and all(W.shape[0] > 1 and W.shape[1] > 1 for W in actor.weights)
+        """A discrete or one-dimensional Gaussian actor whose every layer is a row times a
+        matrix (both sides > 1)."""
+        one_dim = actor.discrete or np.shape(actor.low) == (1,)
+        return one_dim and all(W.shape[0] > 1 and W.shape[1] > 1 for W in actor.weights)
 
     def _arrays(self, actor: NumpyActor) -> tuple[Any, ...]:
         if actor is not self._actor:  # a new actor after every policy step: its layers
@@ -249,23 +315,32 @@ class CompiledEpisodes:
 
     def run(self, actor: NumpyActor, rng: np.random.Generator, s0: np.ndarray) -> dict[str, Any]:
         """One sampled episode from full state ``s0``: :func:`rpcl.actor_critic.run_episode`
-        with ``act = lambda o: actor.sample(o, rng)``, the same draws, and the fields of the
-        same :class:`~rpcl.actor_critic.Trajectory` (``Trajectory(**fields)``)."""
+        with ``act = lambda o: actor.sample(o, rng)`` (then ``actor.to_env`` for a Gaussian
+        actor), the same draws, and the fields of the same
+        :class:`~rpcl.actor_critic.Trajectory` (``Trajectory(**fields)``)."""
         task, sim = self.task, self.sim
         limit = int(task.time_limit)
-        key = (limit, task.observation_dim)
+        key = (limit, task.observation_dim, actor.discrete)
         if key not in self._buffers:
             self._buffers[key] = (
                 np.empty((limit + 1, task.observation_dim)),
-                np.empty(limit, dtype=np.int64),
+                np.empty(limit, dtype=np.int64) if actor.discrete else np.empty((limit, 1)),
                 np.empty(limit),
             )
         obs, actions, rewards = self._buffers[key]
         sim.set_state(s0.reshape(1, -1))
         obs[0] = task.observe_one(sim)[0]
-        T, failed, reached, truncated, score, rechecked = self.kernel(
-            self.args, *self._arrays(actor), rng, limit, obs, actions, rewards, self.tol
-        )
+        center, inv, weights, biases, hidden, x, cdf = self._arrays(actor)
+        net = (center, inv, weights, biases, hidden, x)
+        if actor.discrete:
+            T, failed, reached, truncated, score, rechecked = self.kernel(
+                self.args, *net, cdf, rng, limit, obs, actions, rewards, self.tol
+            )
+        else:
+            bounds = np.array([actor.low[0], actor.high[0]], dtype=np.float64)
+            T, failed, reached, truncated, score, rechecked = self.gaussian_kernel(
+                self.args, *net, bounds, rng, limit, obs, actions, rewards
+            )
         self.rechecked += rechecked
         score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
         return {

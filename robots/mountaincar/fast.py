@@ -1,10 +1,17 @@
-"""The discrete MountainCar's one-copy step, compiled (for training throughput).
+"""MountainCar's one-copy step, compiled (for training throughput).
 
-:meth:`robots.mountaincar.task.MountainCar.step_one` (gymnasium's scalar ``step`` of
-``MountainCar-v0``) and the observation as one numba function, so that :mod:`rpcl.fast` runs
-a whole training episode without returning to Python per step. The same float64
-operations in the same order, and ``math.cos`` is libm's ``cos`` in both, so the same
-numbers bit for bit (``tests/robots/test_one_copy.py``, ``tests/test_fingerprint.py``).
+:meth:`robots.mountaincar.task.MountainCar.step_one` (gymnasium's scalar ``step``) and the
+observation as one numba function, so that :mod:`rpcl.fast` runs a whole training episode
+without returning to Python per step. The same operations in the same order and
+precision, and ``math.cos`` is libm's ``cos`` in both, so the same numbers bit for bit
+(``tests/robots/test_one_copy.py``, ``tests/test_fingerprint.py``):
+
+* ``MountainCar-v0`` (:func:`step_kernel`) computes in float64;
+* ``MountainCarContinuous-v0`` (:func:`continuous_step_kernel`) keeps a float32 state, and
+  NumPy's promotion rules make gymnasium's scalar code compute in float32 wherever a float32
+  meets a Python float (products, sums, comparisons: the Python float is rounded to float32
+  first), in float64 where only Python floats meet (``math.cos``, the clipped force), as
+  :class:`robots.mountaincar.task.MountainCarBatch` spells out; each cast is written here.
 """
 
 from __future__ import annotations
@@ -51,5 +58,63 @@ def step_kernel(
         state[0], state[1] = position, velocity
         obs[0], obs[1] = position, velocity
         return -1.0, 1.0, False, terminated
+
+    return step
+
+
+@cache
+def continuous_step_kernel(
+    power: float,
+    min_action: float,
+    max_action: float,
+    max_speed: float,
+    min_position: float,
+    max_position: float,
+    goal_position: float,
+    goal_velocity: float,
+) -> Callable:
+    """The compiled step of ``MountainCarContinuous-v0`` for one set of gymnasium's constants.
+
+    Returns
+    -------
+    callable
+        ``step((state,), action, obs) -> (reward, score, failed, reached)`` as
+        :meth:`robots.base.Task.one_copy_kernel` describes it; ``state`` is the one copy's
+        ``(position, velocity)`` (float32), read and written in place; ``action`` the force.
+    """
+    f32 = np.float32
+    power32, speed32 = f32(power), f32(max_speed)
+    low32, high32 = f32(min_position), f32(max_position)
+    goal32, goal_v32 = f32(goal_position), f32(goal_velocity)
+
+    @numba.njit(cache=False)
+    def step(args: tuple[np.ndarray], action: float, obs: np.ndarray) -> tuple:
+        (state,) = args
+        position, velocity = state[0], state[1]  # float32
+        a = f32(action)
+        slope = 0.0025 * math.cos(np.float64(f32(3.0) * position))  # math.cos: float64
+        # force = min(max(a, -1.0), 1.0): the float32 a inside, else a Python float bound.
+        if a < min_action or a > max_action:
+            bound = min_action if a < min_action else max_action
+            velocity = f32(velocity + f32(bound * power - slope))
+        else:
+            velocity = f32(velocity + f32(a * power32 - f32(slope)))
+        if velocity > speed32:
+            velocity = speed32
+        if velocity < -speed32:
+            velocity = -speed32
+        position = f32(position + velocity)
+        if position > high32:
+            position = high32
+        if position < low32:
+            position = low32
+        if position == low32 and velocity < 0:
+            velocity = f32(0.0)
+        terminated = position >= goal32 and velocity >= goal_v32
+        a64 = np.float64(a)
+        reward = (100.0 if terminated else 0.0) - a64 * a64 * 0.1  # math.pow(a, 2) * 0.1
+        state[0], state[1] = position, velocity
+        obs[0], obs[1] = np.float64(position), np.float64(velocity)
+        return reward, 1.0, False, terminated
 
     return step

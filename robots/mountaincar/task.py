@@ -60,7 +60,7 @@ class MountainCarBatch(Simulator):
 
     One copy (``B = 1``, training roll-outs) runs gymnasium's scalar arithmetic directly:
     the same numbers without the per-call cost of NumPy on arrays of one element. Its
-    discrete state lives in the float64 array ``one`` (position, velocity), which the
+    state lives in the array ``one`` (position, velocity; the variant's dtype), which the
     compiled step (:mod:`robots.mountaincar.fast`) reads and writes in place.
     """
 
@@ -79,28 +79,20 @@ class MountainCarBatch(Simulator):
         self.dtype = np.float32 if continuous else np.float64
         self.position = np.zeros(batch_size, dtype=self.dtype)
         self.velocity = np.zeros(batch_size, dtype=self.dtype)
-        # One copy: the state as gymnasium's scalars, np.float32 when continuous; discrete,
-        # Python floats kept in the array ``one``.
-        self._p: float = 0.0
-        self._v: float = 0.0
-        self.one = np.zeros(2)
+        # One copy: gymnasium's scalars (Python floats, or np.float32 when continuous), kept
+        # between steps in the array ``one``.
+        self.one = np.zeros(2, dtype=self.dtype)
 
     def get_state(self) -> np.ndarray:
         if self.batch_size == 1:
-            if not self.continuous:
-                return self.one[None].copy()
-            return np.array([[self._p, self._v]], dtype=np.float64)
+            return self.one[None].astype(np.float64)
         return np.stack([self.position, self.velocity], axis=1).astype(np.float64)
 
     def set_state(self, state: np.ndarray, rows: np.ndarray | None = None) -> None:
         state = np.asarray(state)
         if self.batch_size == 1:
             if rows is None or rows[0]:
-                row = np.array(state[0], dtype=self.dtype)
-                if self.continuous:
-                    self._p, self._v = row[0], row[1]
-                else:
-                    self.one[:] = row
+                self.one[:] = np.array(state[0], dtype=self.dtype)
             return
         cast = state.astype(self.dtype)
         if rows is None:
@@ -154,8 +146,8 @@ class MountainCarBatch(Simulator):
 
     def _step_one(self, action: np.ndarray) -> tuple[float, bool]:
         """gymnasium's scalar ``step`` on the one copy (same types, same operations)."""
-        position, velocity = self._p, self._v
         if self.continuous:
+            position, velocity = self.one[0], self.one[1]  # np.float32, as gymnasium's
             a = np.float32(np.asarray(action, dtype=np.float32).reshape(-1)[0])
             force = min(max(a, self.min_action), self.max_action)
             velocity += force * self.power - 0.0025 * math.cos(3 * position)
@@ -172,7 +164,7 @@ class MountainCarBatch(Simulator):
                 velocity = 0
             terminated = bool(position >= self.goal_position and velocity >= self.goal_velocity)
             reward = (100.0 if terminated else 0.0) - math.pow(a, 2) * 0.1
-            self._p, self._v = np.float32(position), np.float32(velocity)
+            self.one[0], self.one[1] = position, velocity  # np.float32(...) of each
             return reward, terminated
         a = int(np.asarray(action).reshape(-1)[0])
         position, velocity = self.one.tolist()
@@ -261,14 +253,19 @@ class MountainCar(Task):
 
     def one_copy_kernel(self, sim: Simulator) -> tuple[Callable, tuple] | None:
         """:meth:`step_one` and :meth:`observe_one` compiled as one step
-        (:mod:`robots.mountaincar.fast`) on the one copy's state array; discrete only."""
-        if not (isinstance(sim, MountainCarBatch) and sim.batch_size == 1 and not sim.continuous):
+        (:mod:`robots.mountaincar.fast`) on the one copy's state array."""
+        if not (isinstance(sim, MountainCarBatch) and sim.batch_size == 1):
             return None
-        from robots.mountaincar.fast import step_kernel  # numba compiles it on first use
+        from robots.mountaincar import fast  # numba compiles it on first use
 
-        constants = (sim.force, sim.gravity, sim.max_speed, sim.min_position)
-        goal = (sim.max_position, sim.goal_position, sim.goal_velocity)
-        return step_kernel(*(float(c) for c in (*constants, *goal))), (sim.one,)
+        bounds = (sim.max_speed, sim.min_position, sim.max_position)
+        goal = (sim.goal_position, sim.goal_velocity)
+        if sim.continuous:
+            action = (sim.power, sim.min_action, sim.max_action)
+            step = fast.continuous_step_kernel(*map(float, (*action, *bounds, *goal)))
+        else:
+            step = fast.step_kernel(*map(float, (sim.force, sim.gravity, *bounds, *goal)))
+        return step, (sim.one,)
 
     def step(self, sim: Simulator, action: np.ndarray) -> StepResult:
         reward, reached = sim.step(action)

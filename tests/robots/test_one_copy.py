@@ -16,11 +16,13 @@ def _reference_step(task, sim, action):
     return float(r.reward[0]), float(r.score[0]), bool(r.failed[0]), bool(r.reached[0])
 
 
-def _actions(task, n, rng):
+def _actions(task, n, rng, beyond=1.0):
+    """``n`` random actions; continuous ones up to ``beyond`` times the bounds."""
     spec = task.action_spec
     if spec.discrete:
         return [rng.integers(0, spec.n, 1) for _ in range(n)]
-    return [rng.uniform(spec.low, spec.high, (1, *spec.shape)) for _ in range(n)]
+    low, high = np.asarray(spec.low) * beyond, np.asarray(spec.high) * beyond
+    return [rng.uniform(low, high, (1, *spec.shape)) for _ in range(n)]
 
 
 @pytest.mark.parametrize(
@@ -51,7 +53,9 @@ def test_step_one_and_observe_one_equal_the_batch_code(task_id):
     assert steps > 20
 
 
-@pytest.mark.parametrize("task_id", ["cartpole", "cartpole-continuous", "mountaincar"])
+@pytest.mark.parametrize(
+    "task_id", ["cartpole", "cartpole-continuous", "mountaincar", "mountaincar-continuous"]
+)
 def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
     """The compiled step (``Task.one_copy_kernel``, rpcl.fast's episodes) is
     ``step_one`` then ``observe_one``, bit for bit."""
@@ -65,7 +69,7 @@ def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
         ref.set_state(s0[None])
         step, args = task.one_copy_kernel(one)
         obs = np.empty(task.observation_dim)
-        for a in _actions(task, 200, rng):
+        for a in _actions(task, 200, rng, beyond=1.3):  # the force is clipped in the step
             got = step(args, float(a.item()), obs)
             want = task.step_one(ref, a)
             assert got == want
@@ -77,9 +81,10 @@ def test_one_copy_kernel_equals_step_one_and_observe_one(task_id):
     assert steps > 20
 
 
-@pytest.mark.parametrize("task_id", ["walker", "mountaincar-continuous"])
-def test_tasks_without_a_compiled_step_say_so(task_id):
-    task = load_task(task_id)
-    assert task.one_copy_kernel(task.make_simulator(1)) is None
-    if task.name == "mountaincar":  # and a batch never has one
-        assert load_task("mountaincar").one_copy_kernel(task.make_simulator(2)) is None
+def test_tasks_without_a_compiled_step_say_so():
+    for task_id in ("walker", "crazyflie"):  # the drone compiles inside step_one instead
+        task = load_task(task_id)
+        assert task.one_copy_kernel(task.make_simulator(1)) is None
+    for task_id in ("mountaincar", "mountaincar-continuous"):  # a batch never has one
+        task = load_task(task_id)
+        assert task.one_copy_kernel(task.make_simulator(2)) is None

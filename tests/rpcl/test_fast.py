@@ -90,10 +90,39 @@ def test_training_takes_the_compiled_path_with_the_same_numbers(monkeypatch) -> 
     assert fast.rng.random() == slow.rng.random()
 
 
-def test_tasks_without_a_kernel_and_continuous_actors_stay_in_python() -> None:
-    walker = load_task("walker")
-    assert not CompiledEpisodes.available(walker, walker.make_simulator(1))
+def test_tasks_without_a_kernel_and_wider_actions_stay_in_python() -> None:
+    for task_id in ("walker", "crazyflie", "crazyflie-continuous"):
+        task = load_task(task_id)
+        assert not CompiledEpisodes.available(task, task.make_simulator(1))
     for task_id in ("cartpole-continuous", "mountaincar-continuous"):
         cont = load_task(task_id)
-        assert not CompiledEpisodes.available(cont, cont.make_simulator(1))
+        assert CompiledEpisodes.available(cont, cont.make_simulator(1))  # one dimension
+    wide = NumpyActor(Policy(2, (8,), ActionSpec("continuous", low=(-1.0,) * 2, high=(1.0,) * 2)))
+    assert not CompiledEpisodes.supports(wide)
     assert ActorCritic.compiled_rollouts  # on by default
+
+
+@pytest.mark.parametrize("task_id", ["mountaincar-continuous", "cartpole-continuous"])
+def test_compiled_gaussian_episode_is_run_episode(task_id) -> None:
+    """A one-dimensional Gaussian policy: the same draws, clipped actions and trajectory."""
+    task = load_task(task_id)
+    task.time_limit = 500
+    compiled = CompiledEpisodes(task, task.make_simulator(1))
+    torch.manual_seed(1)
+    policy = Policy(task.observation_dim, (32,), task.action_spec)
+    policy.net[0].set(*task.observation_normalizer())
+    with torch.no_grad():
+        policy.net[-1].bias[1] = 1.0  # log σ ~ 1: many samples beyond the bounds, clipped
+    actor = NumpyActor(policy)
+    assert compiled.supports(actor)
+    rng_a, rng_b = np.random.default_rng(9), np.random.default_rng(9)
+    clipped = 0
+    for row in task.sample_initial_states(np.random.default_rng(5), 4):
+        act = lambda o: actor.to_env(actor.sample(o, rng_a))  # noqa: E731
+        want = run_episode(task, task.make_simulator(1), act, row)
+        got = Trajectory(**compiled.run(actor, rng_b, row))
+        _same(got, want)
+        assert got.actions.shape == (got.length, 1)
+        clipped += int(np.isin(np.abs(got.actions), np.abs(task.action_spec.high)).sum())
+    assert rng_a.random() == rng_b.random()
+    assert clipped > 0
