@@ -273,7 +273,8 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
     summary["_snapshots"] = snapshots  # taken out by run_cell
     if cell.early_stop:
         t0 = time.perf_counter()
-        evaluations.append(evaluate_early_stop(task, run_dir, cell, evaluations[0]))
+        known = {final_path: summary["validation"]}  # the final policy, scored above
+        evaluations.append(evaluate_early_stop(task, run_dir, cell, evaluations[0], known))
         summary["early_stop_s"] = round(time.perf_counter() - t0, 2)
     return evaluations, summary
 
@@ -333,10 +334,14 @@ def candidates(run_dir: Path) -> list[tuple[int | None, Path]]:
     return [*found, *([(None, final)] if final.exists() else [])]
 
 
-def choose_on_validation(task: Any, run_dir: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def choose_on_validation(
+    task: Any, run_dir: Path, known: dict[Path, dict[str, Any]] | None = None
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Early stopping on validation states: score every candidate of ``run_dir``
     (:func:`candidates`) with :func:`validation_score` and pick one by
-    :data:`EARLY_STOP_RULE`.
+    :data:`EARLY_STOP_RULE`. ``known`` maps a candidate's path to its
+    :func:`validation_score` already computed (a cell's final checkpoint), which is then
+    not rolled out again.
 
     The rule: the highest validation success rate, then the better mean validation score
     in the task's direction, then the earlier candidate (the final checkpoint is the
@@ -354,18 +359,26 @@ def choose_on_validation(task: Any, run_dir: Path) -> tuple[list[dict[str, Any]]
 
     sign = 1.0 if task.higher_is_better else -1.0
     scored = []
+    known = {Path(p).resolve(): v for p, v in (known or {}).items()}
     for order, (episode, path) in enumerate(candidates(run_dir)):
-        v = validation_score(task, load_policy(path, task))
+        v = known.get(path.resolve()) or validation_score(task, load_policy(path, task))
         scored.append({"episode": episode, "path": str(path), "order": order, **v})
     best = max(scored, key=lambda c: (c["success_rate"], sign * c["score_mean"], -c["order"]))
     return scored, best
 
 
-def evaluate_early_stop(task: Any, run_dir: Path, cell: Cell, final: Evaluation) -> Evaluation:
+def evaluate_early_stop(
+    task: Any,
+    run_dir: Path,
+    cell: Cell,
+    final: Evaluation,
+    known: dict[Path, dict[str, Any]] | None = None,
+) -> Evaluation:
     """The early-stopped policy of a run: chosen on validation states
     (:func:`choose_on_validation`), then evaluated on the same first ``eval_states``
     evaluation states as the final policy (``which = "early-stop"``; the final policy's
-    evaluation is reused when the final checkpoint is chosen).
+    evaluation is reused when the final checkpoint is chosen). ``known``: validation
+    scores already computed, as :func:`choose_on_validation` takes them.
 
     Its summary holds the choice: the rule, the chosen episode (None: the final
     checkpoint) and file, and every candidate's validation score (files relative to the
@@ -374,7 +387,7 @@ def evaluate_early_stop(task: Any, run_dir: Path, cell: Cell, final: Evaluation)
     from rpcl.checkpoint import load_policy
     from rpcl.evaluation import evaluate
 
-    scored, best = choose_on_validation(task, run_dir)
+    scored, best = choose_on_validation(task, run_dir, known)
 
     def rel(path: str) -> str:
         p = Path(path)

@@ -245,6 +245,10 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
             (line,) = ax.plot(ep, val, marker="o", ms=3, lw=1.2, label=f"seed {st.seed}")
             last = ep[-1]
             ax.plot([last], [st.final], marker="*", ms=9, color=line.get_color(), lw=0)
+            if st.early_stopped:  # the snapshot chosen on validation states (or the final)
+                chosen = dict(st.snapshots).get(st.early_stop_episode)
+                at = (last, st.final) if chosen is None else (st.early_stop_episode, chosen)
+                ax.plot(*at, marker="o", ms=10, mfc="none", mec=line.get_color(), lw=0)
             if st.collapse:
                 ax.annotate(
                     "late collapse",
@@ -268,7 +272,8 @@ def snapshot_scores(res: Any, folder: Path) -> list[Path]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     fig.suptitle(
-        "Policy snapshots on the fixed evaluation states (mean score; ★ final checkpoint)",
+        "Policy snapshots on the fixed evaluation states (mean score; ★ final checkpoint; "
+        "○ early-stopped choice, made on validation states)",
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / (3.1 * nrows)))

@@ -351,6 +351,10 @@ class SeedStability:
     best: float | None
     best_episode: int | None
     collapse: bool | None
+    # The early-stopped choice on validation states (suite option ``early_stop``): True when
+    # the cell has one; its snapshot episode, None for the final checkpoint.
+    early_stopped: bool = False
+    early_stop_episode: int | None = None
 
 
 def seed_stability(
@@ -365,6 +369,8 @@ def seed_stability(
     if snaps:
         pick = max if info.higher_is_better else min
         best_ep, best = pick(snaps, key=lambda t: t[1])
+    early = rec.evaluations.get(EARLY_STOP)
+    choice = ((early.summary or {}).get("early_stop") or {}) if early is not None else {}
     return SeedStability(
         rec.seed,
         final,
@@ -372,6 +378,8 @@ def seed_stability(
         best,
         best_ep,
         late_collapse(final, best, info.worst, info.higher_is_better, scale),
+        early_stopped=early is not None,
+        early_stop_episode=choice.get("chosen_episode"),
     )
 
 

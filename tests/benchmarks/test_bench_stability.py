@@ -186,3 +186,28 @@ def test_a_real_cell_stores_its_snapshot_scores(tmp_path):
     assert last.summary["same_as_final"] is True  # the final policy is not evaluated twice
     np.testing.assert_array_equal(last.scores, rec.final.scores)
     assert rec.train["snapshots_evaluated"] == 3
+
+
+def test_seed_stability_carries_the_early_stopped_choice():
+    from benchmarks.results import TaskInfo, seed_stability
+    from benchmarks.store import EARLY_STOP, CellRecord
+
+    def record(chosen: int | None, early: bool = True) -> CellRecord:
+        evaluations = {"final": _ev(np.full(4, 8.0))}
+        if early:
+            ev = _ev(np.full(4, 1000.0), which=EARLY_STOP)
+            ev.summary["early_stop"] = {"chosen_episode": chosen}
+            evaluations[EARLY_STOP] = ev
+        return CellRecord(
+            robot="cartpole", method="rpcl", variant="default", seed=0, hash="h",
+            cell_id="c", kind="train", status="done", cell={}, train=None, worker=None,
+            error=None, run_dir=None, wall_time_s=None, finished_at=0.0, session=None,
+            evaluations=evaluations, snapshots=_snaps([30, 1000, 8]),
+        )  # fmt: skip
+
+    info = TaskInfo("cartpole", True, None, "s", "lqr-paper", worst=0.0)
+    st = seed_stability(record(200), info)
+    assert st.early_stopped and st.early_stop_episode == 200
+    st = seed_stability(record(None), info)  # the final checkpoint chosen
+    assert st.early_stopped and st.early_stop_episode is None
+    assert not seed_stability(record(None, early=False), info).early_stopped

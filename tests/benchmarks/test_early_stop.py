@@ -84,6 +84,13 @@ def test_the_choice_reads_validation_states_only(run_dir, monkeypatch):
     scored, best = cell.choose_on_validation(task, run_dir)
     assert len(calls) == len(candidates(run_dir)) == len(scored)  # one validation set each
     assert best in scored
+    # A score already known (a cell's final checkpoint, validated once) is not rolled out again.
+    final = candidates(run_dir)[-1][1]
+    v = {k: scored[-1][k] for k in ("n", "score_mean", "success_rate")}
+    calls.clear()
+    again, best_again = cell.choose_on_validation(task, run_dir, known={final: v})
+    assert len(calls) == len(scored) - 1
+    assert again == scored and best_again == best
     # The evaluation states are read only after the choice, to evaluate the chosen policy.
     with pytest.raises(AssertionError, match="read the evaluation states"):
         best_on_validation(task, run_dir, eval_states=5)
