@@ -274,7 +274,11 @@ def _execute(cell: Cell, run_dir: Path) -> tuple[list[Evaluation], dict[str, Any
     if cell.early_stop:
         t0 = time.perf_counter()
         known = {final_path: summary["validation"]}  # the final policy, scored above
-        evaluations.append(evaluate_early_stop(task, run_dir, cell, evaluations[0], known))
+        try:
+            evaluations.append(evaluate_early_stop(task, run_dir, cell, evaluations[0], known))
+        except Exception:  # the final result stands; the report names the missing choice
+            summary["early_stop_error"] = traceback.format_exc(limit=-2)
+            print(f"early stopping failed:\n{summary['early_stop_error']}", file=sys.stderr)
         summary["early_stop_s"] = round(time.perf_counter() - t0, 2)
     return evaluations, summary
 

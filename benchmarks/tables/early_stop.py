@@ -189,6 +189,18 @@ def table_early_stop(res: Results) -> EarlyStopTable:
         "scored the same on validation, so the earliest was taken. Cells: mean ± std over seeds × "
         "evaluation states; success: share of (seed, state) pairs that succeed.",
     ]
+    failed = [
+        f"{r.robot} {r.method} [{r.variant}] seed {r.seed} "
+        f"({r.train['early_stop_error'].strip().splitlines()[-1]})"
+        for g in res.groups.values()
+        for r in g.records
+        if (r.train or {}).get("early_stop_error")
+    ]
+    if failed:
+        notes.append(
+            "**Early stopping failed** on these cells; their final policy is stored and "
+            "reported as usual, with no early-stopped result: " + "; ".join(failed) + "."
+        )
     t = EarlyStopTable(
         "early_stop",
         "Early stopping on validation states (experimenter's selection): final policy vs "

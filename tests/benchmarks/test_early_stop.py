@@ -262,3 +262,19 @@ def test_chosen_text_says_when_every_candidate_tied():
     assert chosen_text(record(tie)) == "500 of 5000 (all tie)"
     apart = [*tie[:2], {"episode": None, "success_rate": 0.5, "score_mean": 400.0}]
     assert chosen_text(record(apart)) == "500 of 5000"
+
+
+def test_a_failed_early_stop_keeps_the_final_result(tmp_path, monkeypatch):
+    from benchmarks.suite import expand, parse_suite
+
+    suite = parse_suite(SUITE.format(top="early_stop = true", group=""))
+    (train,) = [c for c in expand(suite).cells if c.kind == "train"]
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no candidate could be loaded")
+
+    monkeypatch.setattr(cell, "evaluate_early_stop", broken)
+    evaluations, summary = cell._execute(train, tmp_path / "run")
+    assert [e.which for e in evaluations] == ["final"]
+    assert "RuntimeError: no candidate could be loaded" in summary["early_stop_error"]
+    assert summary["validation"]["n"] == cell.VALIDATION_STATES
