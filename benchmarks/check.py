@@ -33,6 +33,11 @@ A reference file is TOML::
 ``collapses`` counts a group's seeds whose final policy collapsed late
 (:func:`benchmarks.results.late_collapse`).
 
+``policy = "early-stop"`` reads a score or rate metric of the group's early-stopped policies
+(suite option ``early_stop``: chosen on validation states) instead of its final ones
+(``"final"``, the default); ``value_of`` always reads the other method's final policies (a
+demonstrator has only those). Count metrics read the cells, so they take no ``policy``.
+
 ``no-worse`` and ``better`` follow the task's score direction (``>=`` / ``>`` where higher
 is better, ``<=`` / ``<`` where lower is). The check exits 1 with a readable table of
 every expectation, measured value and requirement when any expectation fails.
@@ -55,6 +60,7 @@ SCORE_METRICS = ("mean", "median", "iqm", "iqm_low", "iqm_high", "min", "max")
 RATE_METRICS = ("win", "tie", "loss", "success_rate", "cap_share", "demo_cap_share")
 COUNT_METRICS = ("failed", "diverged", "crashed", "missing", "n_seeds", "n_states", "collapses")
 METRICS = (*SCORE_METRICS, *RATE_METRICS, *COUNT_METRICS, "std", "seed_std")
+POLICIES = ("final", "early-stop")  # which of a learner group's policies a metric reads
 OPS = {
     ">=": operator.ge,
     "<=": operator.le,
@@ -87,6 +93,7 @@ class Expectation:
     min_ratio: float | None = None
     max_ratio: float | None = None
     tolerance: float = 0.0
+    policy: str = "final"  # or "early-stop": the group's early-stopped policies
     note: str = ""
     index: int = 0
 
@@ -94,7 +101,8 @@ class Expectation:
         who = f"{self.robot} {self.method}" + (
             f" [{self.variant}]" if self.variant != "default" else ""
         )
-        return f"#{self.index} {who} {self.metric}"
+        early = f" ({self.policy})" if self.policy != "final" else ""
+        return f"#{self.index} {who} {self.metric}{early}"
 
 
 @dataclass
@@ -129,6 +137,12 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
         e = Expectation(**block, index=i)
         if e.metric not in METRICS:
             raise CheckError(f"{path}: expectation {i}: metric {e.metric!r}; choose {METRICS}")
+        if e.policy not in POLICIES:
+            raise CheckError(f"{path}: expectation {i}: policy {e.policy!r}; choose {POLICIES}")
+        if e.policy != "final" and e.metric in COUNT_METRICS:
+            raise CheckError(
+                f"{path}: expectation {i}: metric {e.metric!r} counts cells and takes no policy"
+            )
         modes = [e.value is not None, e.value_of is not None, e.reference is not None]
         if sum(modes) != 1:
             raise CheckError(
@@ -146,7 +160,9 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
     return dict(data.get("meta") or {}), out
 
 
-def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> float | None:
+def _metric(
+    res: Any, robot: str, method: str, variant: str, metric: str, policy: str = "final"
+) -> float | None:
     if metric in ("failed", "diverged", "crashed", "missing"):
         if method == "*":
             variant = "*"
@@ -164,7 +180,13 @@ def _metric(res: Any, robot: str, method: str, variant: str, metric: str) -> flo
             if robot in ("*", r) and method in ("*", m) and variant in ("*", v):
                 n += 1
         return float(n)
-    g = res.group(robot, method, variant)
+    if policy == "early-stop":
+        g = res.early_stop.get((robot, method, variant))
+        final = res.group(robot, method, variant)  # a variant stored under another name
+        if g is None and final is not None:
+            g = res.early_stop.get((final.robot, final.method, final.variant))
+    else:
+        g = res.group(robot, method, variant)
     if g is None:
         return None
     if metric == "collapses":
@@ -198,9 +220,10 @@ def evaluate_expectation(res: Any, e: Expectation) -> Outcome:
             "missing",
             "collapses",
         )
-    measured = _metric(res, e.robot, e.method, e.variant, e.metric)
+    measured = _metric(res, e.robot, e.method, e.variant, e.metric, e.policy)
     if measured is None:
-        return Outcome(e, False, None, "-", "no results for this robot/method/variant")
+        which = f" ({e.policy} policies)" if e.policy != "final" else ""
+        return Outcome(e, False, None, "-", f"no results for this robot/method/variant{which}")
     if isinstance(measured, float) and math.isnan(measured):
         return Outcome(e, False, measured, "-", "the metric is undefined (NaN) here")
     if e.reference is not None:

@@ -85,3 +85,38 @@ def test_shipped_reference_parses():
     assert meta["results"] == "results/quick"
     assert len(expectations) >= 10
     assert {e.robot for e in expectations} >= {"cartpole", "mountaincar"}
+
+
+def test_an_expectation_can_read_the_early_stopped_policies(tmp_path):
+    from benchmarks.store import EARLY_STOP, Evaluation, ResultStore
+
+    out = tmp_path / "results"
+    fake_store(out, [np.full(10, 100.0)])
+    with ResultStore(out) as store:  # the same cell again, with an early-stopped result
+
+        def ev(which, score):
+            scores = np.full(10, score)
+            return Evaluation(which, "states-hash", scores, scores.astype(int), scores >= 1000, {})
+
+        final, early = ev("final", 100.0), ev(EARLY_STOP, 1000.0)
+        store.write_cell(
+            key=("cartpole", "rpcl", "default", 0, "h"),
+            cell_id="rpcl0",
+            kind="train",
+            status="done",
+            cell={"demonstrator": "lqr-paper", "config": {"gammas": [0.9, 0.995]}},
+            evaluations=[final, early],
+        )
+    ref = tmp_path / "r.toml"
+    block = '[[expect]]\nrobot = "cartpole"\nmethod = "rpcl"\nmetric = "mean"\nop = ">="\n'
+    ref.write_text(block + 'value = 900\npolicy = "early-stop"\n' + block + "value = 900\n")
+    ok, outcomes = check(out, ref, reps=20)
+    assert not ok and [o.passed for o in outcomes] == [True, False]
+    assert outcomes[0].measured == 1000.0 and outcomes[1].measured == 100.0
+    assert "(early-stop)" in outcomes[0].expectation.describe()
+    ref.write_text(block + 'value = 1\npolicy = "best"\n')
+    with pytest.raises(CheckError, match="policy 'best'"):
+        load_reference(ref)
+    ref.write_text(block.replace('"mean"', '"failed"') + 'value = 0\npolicy = "early-stop"\n')
+    with pytest.raises(CheckError, match="takes no policy"):
+        load_reference(ref)
