@@ -45,7 +45,7 @@ FORMAT_VERSION = 2  # 1: a full pickle (before weights-only loading), refused
 _NDARRAY = "__ndarray__"
 _DATACLASS = "__dataclass__"
 # The only classes a checkpoint may hold (by their short name), rebuilt field by field.
-PLAIN_CLASSES: dict[str, str] = {"Trajectory": "rpcl.actor_critic:Trajectory"}
+PLAIN_CLASSES: dict[str, str] = {"Trajectory": "rpcl.rollout:Trajectory"}
 
 __all__ = [
     "CHECKPOINT_NAME",

@@ -1,11 +1,11 @@
 """Compiled one-copy training roll-outs: a whole sampled episode of a policy in one call.
 
-:func:`rpcl.actor_critic.run_episode` costs a dozen small NumPy and Python calls per control
+:func:`rpcl.rollout.run_episode` costs a dozen small NumPy and Python calls per control
 step around the physics (the policy's forward pass, the sampling, the task's step and
 observation, the lists of the trajectory): on the cart-pole ~15 µs a step against ~2 µs of
 ``mj_step``. Where the task has a compiled one-copy step
 (:meth:`robots.base.Task.one_copy_kernel`), :class:`CompiledEpisodes` runs the
-episode loop in numba instead, and gives the same :class:`~rpcl.actor_critic.Trajectory`
+episode loop in numba instead, and gives the same :class:`~rpcl.rollout.Trajectory`
 bit for bit (``tests/rpcl/test_fast.py``, ``tests/test_fingerprint.py``):
 
 * the forward pass of :class:`rpcl.networks.NumpyActor` with the same operations: the input
@@ -314,10 +314,10 @@ class CompiledEpisodes:
         return self._actor_arrays
 
     def run(self, actor: NumpyActor, rng: np.random.Generator, s0: np.ndarray) -> dict[str, Any]:
-        """One sampled episode from full state ``s0``: :func:`rpcl.actor_critic.run_episode`
+        """One sampled episode from full state ``s0``: :func:`rpcl.rollout.run_episode`
         with ``act = lambda o: actor.sample(o, rng)`` (then ``actor.to_env`` for a Gaussian
         actor), the same draws, and the fields of the same
-        :class:`~rpcl.actor_critic.Trajectory` (``Trajectory(**fields)``)."""
+        :class:`~rpcl.rollout.Trajectory` (``Trajectory(**fields)``)."""
         task, sim = self.task, self.sim
         limit = int(task.time_limit)
         key = (limit, task.observation_dim, actor.discrete)

@@ -21,18 +21,15 @@ import torch
 from robots import Task
 from rpcl.actor_critic import (
     ActorCritic,
-    DemonstrationSource,
     NonFiniteError,
-    Trajectory,
     check_finite,
     check_finite_params,
-    demonstrate_all,
     make_optimizer,
-    run_episode,
 )
 from rpcl.config import RPCLConfig
 from rpcl.diagnostics import probe_actions, probe_observations, reward_statistics, torch_inputs
 from rpcl.networks import NumpyActor, RewardNet
+from rpcl.rollout import DemonstrationSource, Trajectory, demonstrate_all, run_episode
 from rpcl.utility import FibonacciSchedule, eq8_weights, stereo_weights
 
 __all__ = [

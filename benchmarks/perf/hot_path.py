@@ -23,8 +23,9 @@ def hot_path_figures(steps: int = 20_000, repeats: int = 3) -> dict[str, Any]:
     import mujoco
 
     from robots import load_task
-    from rpcl.actor_critic import ActorCritic, run_episode
+    from rpcl.actor_critic import ActorCritic
     from rpcl.config import default_config
+    from rpcl.rollout import run_episode
 
     task = load_task("cartpole")
     learner = ActorCritic(task, default_config("cartpole", reward_source="env"), seed=0)

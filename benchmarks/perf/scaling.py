@@ -206,9 +206,9 @@ def inventory_check(n: int = 1000, length: int = 1000, samples: int = 10_000) ->
     stored trajectory (a ratio below 1 means not even one trajectory was copied), and what
     is still allocated afterwards.
     """
-    from rpcl.actor_critic import Trajectory
     from rpcl.config import default_config
     from rpcl.learner import Inventory
+    from rpcl.rollout import Trajectory
 
     rng = np.random.default_rng(0)
     inventory = Inventory(n)

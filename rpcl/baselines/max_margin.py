@@ -51,10 +51,11 @@ import numpy as np
 import torch
 
 from robots import Task
-from rpcl.actor_critic import ActorCritic, Trajectory
+from rpcl.actor_critic import ActorCritic
 from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
 from rpcl.demonstrations import DemonstrationSet
+from rpcl.rollout import Trajectory
 
 FEATURE_CLIP = 5.0
 RBF_CENTERS = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])

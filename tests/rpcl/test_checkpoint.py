@@ -88,7 +88,7 @@ def test_a_real_checkpoint_round_trips(run_dir):
 
 
 def test_plain_conversion_is_its_own_inverse():
-    from rpcl.actor_critic import Trajectory
+    from rpcl.rollout import Trajectory
 
     traj = Trajectory(obs=np.ones((3, 2)), actions=np.array([0, 1]), failed=True, score=2.5)
     state = {"a": np.float64(1.5), "b": [traj, None], 3: (np.int64(4), torch.ones(2))}

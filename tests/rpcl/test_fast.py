@@ -8,11 +8,12 @@ import torch
 
 from robots import load_task
 from robots.base import ActionSpec
-from rpcl.actor_critic import ActorCritic, Trajectory, run_episode
+from rpcl.actor_critic import ActorCritic
 from rpcl.config import default_config
 from rpcl.fast import CompiledEpisodes, forward_kernel
 from rpcl.learner import RPCL
 from rpcl.networks import NumpyActor, Policy
+from rpcl.rollout import Trajectory, run_episode
 
 pytestmark = pytest.mark.skipif(
     not CompiledEpisodes.available(load_task("cartpole"), load_task("cartpole").make_simulator(1)),

@@ -10,10 +10,10 @@ from scipy.stats import chi2_contingency
 
 from controllers import load_demonstrator
 from robots import load_task
-from rpcl.actor_critic import run_episode, run_episodes
 from rpcl.config import ConfigError, default_config
 from rpcl.learner import RPCL
 from rpcl.networks import NumpyActor, Policy
+from rpcl.rollout import run_episode, run_episodes
 from rpcl.sources import OnlineDemonstrations
 from tests.helpers import Alternate, PointTask, small_config
 
