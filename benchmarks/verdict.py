@@ -18,15 +18,20 @@ from benchmarks.store import CellRecord
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
 from benchmarks.tabular import markdown_table
 
-# The RPCL row of a task: the configuration chosen on validation states, else the default.
-RPCL_VARIANTS = ("recommended", DEFAULT_VARIANT)
 CONTROLS = ("rpcl-rho0", "constant-reward", "frozen-reward")
 
 
+def verdict_variant(res: Results) -> str:
+    """The RPCL variant of the verdict: the configuration chosen on validation states
+    (``recommended``, or the suite's ``verdict_variant``)."""
+    return res.suite.verdict_variant if res.suite is not None else "recommended"
+
+
 def rpcl_group(res: Results, robot: str) -> GroupResult | None:
-    """The RPCL group a task's verdict and figures show (see :data:`RPCL_VARIANTS`)."""
-    for variant in RPCL_VARIANTS:
-        g = res.groups.get((robot, "rpcl", variant))
+    """The RPCL group a task's verdict and figures show: :func:`verdict_variant`'s, else the
+    default."""
+    for variant in (verdict_variant(res), DEFAULT_VARIANT):
+        g = res.group(robot, "rpcl", variant)
         if g is not None:
             return g
     return None
@@ -151,20 +156,20 @@ def verdict_markdown(res: Results) -> list[str]:
         "",
         markdown_table(header, rows),
         "",
-        "Per task: RPCL's row (the `recommended` variant, chosen on validation states, where "
-        "the suite has it; else the default) with its mean score. *win / tie / loss*: "
-        "paired per (seed, initial state) against the task's reference demonstrator; the "
-        "win rate's interval resamples seeds, then states. *Best control*: the best of "
-        "ρ = 0, constant reward and frozen reward on the seeds RPCL shares with it (its mean "
-        "score); RPCL beats it when the two-stage bootstrap interval of the paired mean "
-        "difference lies above zero (`tie`: the interval contains zero). *Learned reward*: "
-        "`rpcl.diagnostics` on a fixed probe set — *degenerate* (saturated at its bound on "
-        "≥ 90 % of probe states, or spread std/mean|g| < 0.05) means the reward carries "
-        "(almost) no information about the state, so any success is the episode ends' "
-        "doing; *rank corr* is Spearman's ρ of g with the environment's reward-to-go on "
-        "demonstrations from probe initial states (analysis only). Tasks named "
-        "`…-absorbing` are the termination-free versions, where a constant reward carries "
-        "no signal.",
+        f"Per task: RPCL's row (the `{verdict_variant(res)}` variant, chosen on validation "
+        "states, where the suite has it; else the default) with its mean score. "
+        "*win / tie / loss*: paired per (seed, initial state) against the task's reference "
+        "demonstrator; the win rate's interval resamples seeds, then states. "
+        "*Best control*: the best of ρ = 0, constant reward and frozen reward on the seeds "
+        "RPCL shares with it (its mean score); RPCL beats it when the two-stage bootstrap "
+        "interval of the paired mean difference lies above zero (`tie`: the interval "
+        "contains zero). *Learned reward*: `rpcl.diagnostics` on a fixed probe set — "
+        "*degenerate* (saturated at its bound on ≥ 90 % of probe states, or spread "
+        "std/mean|g| < 0.05) means the reward carries (almost) no information about the "
+        "state, so any success is the episode ends' doing; *rank corr* is Spearman's ρ of g "
+        "with the environment's reward-to-go on demonstrations from probe initial states "
+        "(analysis only). Tasks named `…-absorbing` are the termination-free versions, where "
+        "a constant reward carries no signal.",
         "",
     ]
     return lines

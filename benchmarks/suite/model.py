@@ -71,6 +71,9 @@ class Suite:
     eval_states: int = 1000
     checkpoint_every_s: float = 60.0
     early_stop: bool = False  # learner cells also report their snapshot best on validation
+    # The RPCL variant the report's verdict shows per task (then the default where a task
+    # lacks it): a suite whose chosen configuration has another name than `recommended`.
+    verdict_variant: str = "recommended"
     description: str = ""
     workers: int | None = None
     source: str = ""  # the file it was read from

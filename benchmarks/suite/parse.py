@@ -58,6 +58,7 @@ _TOP_KEYS = (
     "eval_states",
     "checkpoint_every_s",
     "early_stop",
+    "verdict_variant",
     "workers",
     "variants",
     "group",
@@ -296,6 +297,11 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
     for task in tasks:
         if tasks.count(task) > 1:
             raise r.fail("[[robot]] task", task, "two robot blocks name the same task")
+    verdict_variant = r.get(data, "verdict_variant", str, "", "recommended")
+    if verdict_variant not in (*variants, DEFAULT_VARIANT, "recommended"):
+        raise r.fail(
+            "verdict_variant", verdict_variant, f"no such variant; the suite's: {sorted(variants)}"
+        )
     return Suite(
         name=r.get(data, "name", str, "", None) or Path(source).stem,
         description=r.get(data, "description", str, "", ""),
@@ -306,6 +312,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         eval_states=r.get(data, "eval_states", int, "", 1000, _eval_size),
         checkpoint_every_s=r.get(data, "checkpoint_every_s", float, "", 60.0, _positive),
         early_stop=r.get(data, "early_stop", bool, "", False),
+        verdict_variant=verdict_variant,
         workers=r.get(data, "workers", int, "", None, _at_least_1),
         source=source,
         text=text,

@@ -4,6 +4,7 @@ selection rule (benchmarks.verdict, benchmarks.select)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from benchmarks.report import write_report
 from benchmarks.results import collect
@@ -142,3 +143,30 @@ def test_reference_built_from_a_run_holds_on_it_and_catches_a_regression(tmp_pat
             snapshots=[],
         )
     assert not check(tmp_path / "run", ref)[0]
+
+
+def test_a_suite_can_name_the_variant_its_verdict_shows(tmp_path):
+    from benchmarks.suite import SuiteError, parse_suite
+
+    text = """
+name = "named"
+verdict_variant = "{name}"
+[variants]
+l2-horizon = {{ reward_step_scale = "horizon", reward_l2 = 100.0 }}
+[[group]]
+methods = ["rpcl"]
+variants = ["l2-horizon"]
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr-paper"
+"""
+    assert parse_suite(text.format(name="l2-horizon")).verdict_variant == "l2-horizon"
+    unnamed = text.format(name="x").replace('verdict_variant = "x"\n', "")
+    assert parse_suite(unnamed).verdict_variant == "recommended"
+    with pytest.raises(SuiteError, match='verdict_variant = "best": no such variant'):
+        parse_suite(text.format(name="best"), source="my.toml")
+    fake_store(tmp_path)  # RPCL default and recommended
+    res = collect(tmp_path)
+    res.suite = parse_suite(text.format(name="default").replace("l2-horizon", "default", 2))
+    header, rows = verdict_rows(res)
+    assert dict(zip(header, rows[0], strict=True))["RPCL"].startswith("default")
