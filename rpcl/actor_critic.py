@@ -81,8 +81,8 @@ class ActorCritic(TrainingLoop):
         self._batch_sims: dict[int, Any] = {}  # batch size -> simulator (reward steps)
         self._compiled: CompiledEpisodes | bool | None = False  # not looked up yet
         self._sync_actor()
-        # Built (and compiled) here, before a training clock starts: the first episode's
-        # time is an episode's.
+        # Built here; numba compiles its kernels on their first call, so the first episode
+        # (and the first curve row) carries ~2 s of compilation per process.
         self._compiled_episodes()
 
     # -- acting ---------------------------------------------------------------------------
@@ -118,7 +118,8 @@ class ActorCritic(TrainingLoop):
 
     def _compiled_episodes(self) -> CompiledEpisodes | None:
         """The compiled roll-outs of :mod:`rpcl.fast` where the task has a compiled step
-        (built once, by the constructor: numba compiles for ~2 s per process), else ``None``."""
+        (built once, by the constructor; numba compiles them on the first episode, ~2 s per
+        process), else ``None``."""
         if self._compiled is False:
             from rpcl.fast import CompiledEpisodes
 
