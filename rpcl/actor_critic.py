@@ -81,9 +81,11 @@ class ActorCritic(TrainingLoop):
         self._batch_sims: dict[int, Any] = {}  # batch size -> simulator (reward steps)
         self._compiled: CompiledEpisodes | bool | None = False  # not looked up yet
         self._sync_actor()
-        # Built here; numba compiles its kernels on their first call, so the first episode
-        # (and the first curve row) carries ~2 s of compilation per process.
-        self._compiled_episodes()
+        # Built and compiled here (on a throwaway copy), before a training clock starts: the
+        # first episode's time is an episode's, not numba's ~2 s.
+        compiled = self._compiled_episodes()
+        if compiled is not None and compiled.supports(self.actor):
+            compiled.warm_up(self.actor)
 
     # -- acting ---------------------------------------------------------------------------
     def _sync_actor(self) -> None:
@@ -118,8 +120,8 @@ class ActorCritic(TrainingLoop):
 
     def _compiled_episodes(self) -> CompiledEpisodes | None:
         """The compiled roll-outs of :mod:`rpcl.fast` where the task has a compiled step
-        (built once, by the constructor; numba compiles them on the first episode, ~2 s per
-        process), else ``None``."""
+        (built once, by the constructor, which also compiles them: ~2 s per process), else
+        ``None``."""
         if self._compiled is False:
             from rpcl.fast import CompiledEpisodes
 

@@ -281,6 +281,27 @@ class CompiledEpisodes:
         self._actor: NumpyActor | None = None
         self._actor_arrays: tuple[Any, ...] = ()
 
+    def warm_up(self, actor: NumpyActor) -> None:
+        """Compile the kernels now, for ``actor``'s kind: one step on a throwaway copy of the
+        task with a throwaway generator, so no state or draw of a real roll-out is touched
+        and the first training episode's time is an episode's (numba compiles ~2 s)."""
+        task = self.task
+        sim = task.make_simulator(1)
+        args = task.one_copy_kernel(sim)[1]
+        rng = np.random.default_rng(0)
+        sim.set_state(task.sample_initial_states(np.random.default_rng(0), 1))
+        obs = np.empty((2, task.observation_dim))
+        obs[0] = task.observe_one(sim)[0]
+        rewards = np.empty(1)
+        center, inv, weights, biases, hidden, x, cdf = self._arrays(actor)
+        net = (center, inv, weights, biases, hidden, x)
+        if actor.discrete:
+            actions = np.empty(1, dtype=np.int64)
+            self.kernel(args, *net, cdf, rng, 1, obs, actions, rewards, self.tol)
+        else:
+            bounds = np.array([actor.low[0], actor.high[0]], dtype=np.float64)
+            self.gaussian_kernel(args, *net, bounds, rng, 1, obs, np.empty((1, 1)), rewards)
+
     @staticmethod
     def available(task: Task, sim: Any) -> bool:
         """Whether ``task`` has a compiled one-copy step and NumPy's BLAS is reachable (and the
