@@ -42,20 +42,32 @@ from string import Template
 
 from benchmarks.commands import on_store, results_parser
 from benchmarks.figures import make_figures
-from benchmarks.results import GroupResult, Results, collect
+from benchmarks.results import GroupResult, Results, collect, suite_cells
 from benchmarks.stats import DEFAULT_REPS
-from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite
+from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, load_suite
 from benchmarks.tables import build_tables
 from benchmarks.tables.table import Table, write_atomic, write_tables
 from benchmarks.verdict import verdict_markdown
 
 
 def write_report(
-    out: str | Path, suite: Suite | None = None, figures: bool = True, reps: int = DEFAULT_REPS
+    out: str | Path,
+    suite: Suite | None = None,
+    figures: bool = True,
+    reps: int = DEFAULT_REPS,
+    whole_suite: bool = False,
 ) -> Path:
-    """Write ``report.md``, ``tables/`` and ``figures/`` into the output folder ``out``."""
+    """Write ``report.md``, ``tables/`` and ``figures/`` into the output folder ``out``.
+
+    ``whole_suite``: report every cell of ``suite`` from the newest record of each, whatever
+    run stored it (a store filled in phases, :func:`benchmarks.results.collect`'s ``cells``),
+    instead of the cells of the store's last run.
+    """
     out = Path(out)
-    res = collect(out, suite=suite, reps=reps)
+    if whole_suite and suite is None:
+        raise ValueError("whole_suite needs the suite")
+    cells = suite_cells(suite) if whole_suite and suite is not None else None
+    res = collect(out, suite=suite, reps=reps, cells=cells)
     tables = build_tables(res)
     table_paths = write_tables(res, tables, out / "tables")
     figure_paths: dict[str, list[Path]] = {}
@@ -265,14 +277,29 @@ def _one_per_robot(res: Results) -> list[GroupResult]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m benchmarks.report DIR [--no-figures]``: rewrite the report of DIR."""
+    """``python -m benchmarks.report DIR [--no-figures] [--suite SUITE]``: rewrite the report
+    of DIR.
+
+    By default the report holds the cells of the store's last ``rpcl bench`` run. With
+    ``--suite`` (a preset name or a suite file) it holds every cell of that suite, each from
+    its newest stored record: for a store filled in phases, each phase a part of one suite
+    run from its own commit."""
     prog = "python -m benchmarks.report"
     p = results_parser(prog, main.__doc__)
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument(
+        "--suite",
+        metavar="SUITE",
+        help="report every cell of this suite (preset name or .toml), whichever run stored it",
+    )
     args = p.parse_args(argv)
 
     def report() -> int:
-        print(write_report(args.out, figures=not args.no_figures))
+        suite = load_suite(args.suite) if args.suite else None
+        path = write_report(
+            args.out, suite=suite, figures=not args.no_figures, whole_suite=suite is not None
+        )
+        print(path)
         return 0
 
     return on_store(prog, args.out, report)

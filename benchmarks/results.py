@@ -17,7 +17,7 @@ import numpy as np
 
 from benchmarks.stats import DEFAULT_REPS, summarize
 from benchmarks.store import EARLY_STOP, CellRecord, ResultStore
-from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, parse_suite
+from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, expand, parse_suite
 
 IRL_BASELINES = ("bc", "gail", "max-margin", "maxent")
 CONTROLS = ("rpcl-rho0", "constant-reward", "frozen-reward", "ac-env")
@@ -159,14 +159,32 @@ def worst_reference(task: Any) -> tuple[float | None, str]:
     return None, ""
 
 
+ANY_HASH = "*"  # an expected cell of collect(cells=...): any stored record of it counts
+
+
+def suite_cells(suite: Suite) -> list[tuple[str, str, str, int]]:
+    """The ``(robot, method, variant, seed)`` of every cell of ``suite``, for :func:`collect`."""
+    return [(c.robot, c.method, c.variant, c.seed) for c in expand(suite).cells]
+
+
 def collect(
-    out: str | Path, suite: Suite | None = None, reps: int = DEFAULT_REPS, which: str = "final"
+    out: str | Path,
+    suite: Suite | None = None,
+    reps: int = DEFAULT_REPS,
+    which: str = "final",
+    cells: list[tuple[str, str, str, int]] | None = None,
 ) -> Results:
     """Read a result store into per-(robot, method, variant) groups with their statistics.
 
     The newest stored record of every (robot, method, variant, seed) is used; when the
     store knows the keys of the last suite run, only those cells count, and a record whose
     hash differs from the expected one (older code or configuration) is marked stale.
+
+    ``cells`` — ``(robot, method, variant, seed)`` keys, e.g. a whole suite's
+    (:func:`suite_cells`) — replaces the last run's keys: a store filled in phases, each run
+    from its own commit with a part of one suite, is reported as that suite. Each cell's
+    newest record counts whatever code it ran from (nothing is marked stale); a cell
+    without one is missing.
     """
     out = Path(out)
     store = ResultStore(out, readonly=True)  # reading a store never changes it
@@ -176,6 +194,8 @@ def collect(
             if meta and meta.get("text"):
                 suite = parse_suite(meta["text"], source=meta.get("source", "<store>"))
         expected = [tuple(k) for k in store.get_meta("expected_keys", []) or []]
+        if cells is not None:
+            expected = [(*k, ANY_HASH) for k in cells]
         notes = list(store.get_meta("notes", []) or [])
         latest = store.latest(status="done")
         failed_latest = store.latest(status="failed")
@@ -191,7 +211,7 @@ def collect(
         for k, rec in failed_latest.items()
         if (not expected or k in expected_hash)
         and (k not in latest or latest[k].finished_at < rec.finished_at)
-        and rec.hash == expected_hash.get(k, rec.hash)
+        and expected_hash.get(k, rec.hash) in (rec.hash, ANY_HASH)
     ]
     missing = [k for k in expected_hash if k not in latest and k not in {f.key[:4] for f in failed}]
 
@@ -244,7 +264,8 @@ def _groups(
             )
             recs = [recs[-1]]
         stale = any(
-            expected_hash.get((r.robot, r.method, r.variant, r.seed), r.hash) != r.hash
+            expected_hash.get((r.robot, r.method, r.variant, r.seed), r.hash)
+            not in (r.hash, ANY_HASH)
             for r in recs
         )
         groups[key] = GroupResult(

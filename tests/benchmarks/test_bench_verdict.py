@@ -170,3 +170,61 @@ demonstrator = "lqr-paper"
     res.suite = parse_suite(text.format(name="default").replace("l2-horizon", "default", 2))
     header, rows = verdict_rows(res)
     assert dict(zip(header, rows[0], strict=True))["RPCL"].startswith("default")
+
+
+PHASED_SUITE = """
+name = "phased"
+seeds = [0, 1]
+eval_states = 4
+
+[variants]
+recommended = {}
+
+[[group]]
+methods = ["rpcl"]
+variants = ["recommended"]
+
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr-paper"
+episodes = 10
+"""
+
+
+def test_report_of_a_store_filled_in_phases_holds_the_whole_suite(tmp_path, capsys):
+    """``benchmarks.report DIR --suite FILE``: cells stored by earlier runs from other code
+    (other hashes) count beside the last run's, none marked stale; a cell of the suite that
+    no run stored is missing. Without the option only the last run's cells count."""
+    import json
+
+    from benchmarks.report import main as report_main
+    from benchmarks.results import suite_cells
+    from benchmarks.suite import load_suite
+
+    fake_store(tmp_path)  # every cell under hash "h"
+    with ResultStore(tmp_path) as store:  # a last run of seed 1 only, from other code
+        store.set_meta(
+            "expected_keys",
+            [
+                ["cartpole", "rpcl", "recommended", 1, "h"],
+                ["cartpole", "demonstrator:lqr-paper", "default", 0, "h2"],
+            ],
+        )
+    last_run = collect(tmp_path)
+    assert [r.seed for r in last_run.group("cartpole", "rpcl", "recommended").records] == [1]
+    assert last_run.group("cartpole", "demonstrator:lqr-paper").stale
+
+    suite_file = tmp_path / "phased.toml"
+    suite_file.write_text(PHASED_SUITE.replace("seeds = [0, 1]", "seeds = [0, 1, 2]"))
+    assert report_main([str(tmp_path), "--suite", str(suite_file), "--no-figures"]) == 0
+    capsys.readouterr()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["missing"] == [["cartpole", "rpcl", "recommended", 2]]
+    assert summary["groups"]["cartpole|rpcl|recommended"]["n_seeds"] == 2
+    assert "cartpole|rpcl|default" not in summary["groups"]  # not a cell of the suite
+    whole = collect(tmp_path, cells=suite_cells(load_suite(suite_file)))
+    assert [r.seed for r in whole.group("cartpole", "rpcl", "recommended").records] == [0, 1]
+    assert not any(g.stale for g in whole.groups.values())
+
+    assert report_main([str(tmp_path), "--suite", str(tmp_path / "nope.toml")]) == 2
+    assert "nope.toml does not exist" in capsys.readouterr().err
