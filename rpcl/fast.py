@@ -131,12 +131,69 @@ def _exact_action(logits: np.ndarray, u01: float) -> int:
     return categorical_one(logits.copy(), u01)
 
 
+def _numpy_std(log_std: float) -> float:
+    """σ of :meth:`rpcl.networks.NumpyActor.sample` for one row, with NumPy's own ``exp``."""
+    return float(np.exp(np.clip(np.array([[log_std]]), LOG_STD_MIN, LOG_STD_MAX))[0, 0])
+
+
 @cache
-def episode_kernel(step: Callable) -> Callable:
-    """The compiled episode loop around one task's compiled ``step`` (see
-    :meth:`robots.base.Task.one_copy_kernel`), compiled on first use."""
+def action_kernels() -> tuple[Callable, Callable]:
+    """The compiled draws of one action from the network's output ``out``, as
+    ``choose(out, aux, rng, tol) -> (action, rechecked)``: a categorical policy's
+    (``aux`` the CDF buffer, ``tol`` the boundary tolerance) and a one-dimensional
+    Gaussian's (``aux`` its bounds ``(low, high)``); ``rechecked`` is 1 where NumPy decided."""
     import math
 
+    import numba
+
+    @numba.njit(cache=False)
+    def categorical(
+        out: np.ndarray, cdf: np.ndarray, rng: np.random.Generator, tol: float
+    ) -> tuple[float, int]:
+        # categorical_one: max as Python's max, cumulative sum, then count below u.
+        n = out.shape[0]
+        top = out[0]
+        for k in range(1, n):
+            if out[k] > top:
+                top = out[k]
+        acc = 0.0
+        for k in range(n):
+            acc += math.exp(out[k] - top)
+            cdf[k] = acc
+        u01 = rng.random()
+        u = u01 * acc
+        a = 0
+        certain = math.isfinite(acc)
+        for k in range(n):
+            if cdf[k] < u:
+                a += 1
+            if abs(u - cdf[k]) <= tol * acc:
+                certain = False
+        if certain:
+            return float(min(a, n - 1)), 0
+        with numba.objmode(a="int64"):  # near a boundary (or not finite): NumPy's exp decides
+            a = _exact_action(out, u01)
+        return float(a), 1
+
+    @numba.njit(cache=False)
+    def gaussian(
+        out: np.ndarray, bounds: np.ndarray, rng: np.random.Generator, tol: float
+    ) -> tuple[float, int]:
+        log_std = out[1]  # out = (mean, log σ)
+        with numba.objmode(std="float64"):
+            std = _numpy_std(log_std)
+        raw = out[0] + std * rng.standard_normal()
+        low, high = bounds[0], bounds[1]
+        return (low if raw < low else (high if raw > high else raw)), 0  # np.clip: NaN stays
+
+    return categorical, gaussian
+
+
+@cache
+def episode_kernel(step: Callable, choose: Callable) -> Callable:
+    """The compiled episode loop around one task's compiled ``step`` (see
+    :meth:`robots.base.Task.one_copy_kernel`) and one of :func:`action_kernels`, compiled
+    on first use. Actions are stored as floats ``(limit, 1)``."""
     import numba
 
     forward = forward_kernel()
@@ -150,7 +207,7 @@ def episode_kernel(step: Callable) -> Callable:
         biases: tuple,
         hidden: tuple,
         x: np.ndarray,
-        cdf: np.ndarray,
+        aux: np.ndarray,
         rng: np.random.Generator,
         limit: int,
         obs: np.ndarray,
@@ -159,92 +216,14 @@ def episode_kernel(step: Callable) -> Callable:
         tol: float,
     ) -> tuple[int, bool, bool, bool, float, int]:
         out = hidden[len(hidden) - 1]
-        n = out.shape[0]
         failed = reached = truncated = False
         score = 0.0
         rechecked = 0
         T = 0
         for t in range(limit):
             forward(obs[t], center, inv_scale, weights, biases, hidden, x)
-            # categorical_one: max as Python's max, cumulative sum, then count below u.
-            top = out[0]
-            for k in range(1, n):
-                if out[k] > top:
-                    top = out[k]
-            acc = 0.0
-            for k in range(n):
-                acc += math.exp(out[k] - top)
-                cdf[k] = acc
-            u01 = rng.random()
-            u = u01 * acc
-            a = 0
-            certain = math.isfinite(acc)
-            for k in range(n):
-                if cdf[k] < u:
-                    a += 1
-                if abs(u - cdf[k]) <= tol * acc:
-                    certain = False
-            if certain:
-                a = min(a, n - 1)
-            else:  # near a boundary (or not finite): NumPy's exp decides
-                rechecked += 1
-                with numba.objmode(a="int64"):
-                    a = _exact_action(out, u01)
-            reward, gained, failed, reached = step(args, float(a), obs[t + 1])
-            actions[t] = a
-            rewards[t] = reward
-            score += gained
-            T = t + 1
-            if failed or reached:
-                reached = not failed
-                break
-            truncated = t == limit - 1
-        return T, failed, reached, truncated, score, rechecked
-
-    return episode
-
-
-def _numpy_std(log_std: float) -> float:
-    """σ of :meth:`rpcl.networks.NumpyActor.sample` for one row, with NumPy's own ``exp``."""
-    return float(np.exp(np.clip(np.array([[log_std]]), LOG_STD_MIN, LOG_STD_MAX))[0, 0])
-
-
-@cache
-def gaussian_episode_kernel(step: Callable) -> Callable:
-    """The compiled episode loop of a one-dimensional Gaussian policy around one task's
-    compiled ``step`` (as :func:`episode_kernel` for a discrete one), compiled on first use."""
-    import numba
-
-    forward = forward_kernel()
-
-    @numba.njit(cache=False)
-    def episode(
-        args: tuple,
-        center: np.ndarray,
-        inv_scale: np.ndarray,
-        weights: tuple,
-        biases: tuple,
-        hidden: tuple,
-        x: np.ndarray,
-        bounds: np.ndarray,
-        rng: np.random.Generator,
-        limit: int,
-        obs: np.ndarray,
-        actions: np.ndarray,
-        rewards: np.ndarray,
-    ) -> tuple[int, bool, bool, bool, float, int]:
-        out = hidden[len(hidden) - 1]  # (mean, log σ)
-        low, high = bounds[0], bounds[1]
-        failed = reached = truncated = False
-        score = 0.0
-        T = 0
-        for t in range(limit):
-            forward(obs[t], center, inv_scale, weights, biases, hidden, x)
-            log_std = out[1]
-            with numba.objmode(std="float64"):
-                std = _numpy_std(log_std)
-            raw = out[0] + std * rng.standard_normal()
-            a = low if raw < low else (high if raw > high else raw)  # np.clip: NaN stays
+            a, recheck = choose(out, aux, rng, tol)
+            rechecked += recheck
             reward, gained, failed, reached = step(args, a, obs[t + 1])
             actions[t, 0] = a
             rewards[t] = reward
@@ -254,7 +233,7 @@ def gaussian_episode_kernel(step: Callable) -> Callable:
                 reached = not failed
                 break
             truncated = t == limit - 1
-        return T, failed, reached, truncated, score, 0
+        return T, failed, reached, truncated, score, rechecked
 
     return episode
 
@@ -273,13 +252,33 @@ class CompiledEpisodes:
     def __init__(self, task: Task, sim: Any) -> None:
         self.task, self.sim = task, sim
         self.step, self.args = task.one_copy_kernel(sim)
-        self.kernel = episode_kernel(self.step)
-        self.gaussian_kernel = gaussian_episode_kernel(self.step)
+        categorical, gaussian = action_kernels()
+        # by the actor's kind: discrete (categorical draws) or not (Gaussian)
+        self.kernels = {
+            True: episode_kernel(self.step, categorical),
+            False: episode_kernel(self.step, gaussian),
+        }
         self.rechecked = 0  # steps whose action NumPy's exp decided (for the tests)
         self.tol = BOUNDARY_TOL  # a test sets 1.0: every action then decided by NumPy
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
         self._actor: NumpyActor | None = None
         self._actor_arrays: tuple[Any, ...] = ()
+
+    def _episode(
+        self, actor: NumpyActor, args: tuple, rng: np.random.Generator, limit: int,
+        obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+    ) -> tuple[int, bool, bool, bool, float, int]:  # fmt: skip
+        """The kernel of ``actor``'s kind over ``limit`` steps from ``obs[0]``."""
+        center, inv, weights, biases, hidden, x, cdf = self._arrays(actor)
+        if actor.discrete:
+            aux = cdf
+        else:
+            aux = np.array([actor.low[0], actor.high[0]], dtype=np.float64)
+        kernel = self.kernels[bool(actor.discrete)]
+        return kernel(
+            args, center, inv, weights, biases, hidden, x, aux, rng, limit, obs, actions,
+            rewards, self.tol,
+        )  # fmt: skip
 
     def warm_up(self, actor: NumpyActor) -> None:
         """Compile the kernels now, for ``actor``'s kind: one step on a throwaway copy of the
@@ -288,19 +287,11 @@ class CompiledEpisodes:
         task = self.task
         sim = task.make_simulator(1)
         args = task.one_copy_kernel(sim)[1]
-        rng = np.random.default_rng(0)
         sim.set_state(task.sample_initial_states(np.random.default_rng(0), 1))
         obs = np.empty((2, task.observation_dim))
         obs[0] = task.observe_one(sim)[0]
-        rewards = np.empty(1)
-        center, inv, weights, biases, hidden, x, cdf = self._arrays(actor)
-        net = (center, inv, weights, biases, hidden, x)
-        if actor.discrete:
-            actions = np.empty(1, dtype=np.int64)
-            self.kernel(args, *net, cdf, rng, 1, obs, actions, rewards, self.tol)
-        else:
-            bounds = np.array([actor.low[0], actor.high[0]], dtype=np.float64)
-            self.gaussian_kernel(args, *net, bounds, rng, 1, obs, np.empty((1, 1)), rewards)
+        rng = np.random.default_rng(0)
+        self._episode(actor, args, rng, 1, obs, np.empty((1, 1)), np.empty(1))
 
     @staticmethod
     def available(task: Task, sim: Any) -> bool:
@@ -341,32 +332,25 @@ class CompiledEpisodes:
         :class:`~rpcl.rollout.Trajectory` (``Trajectory(**fields)``)."""
         task, sim = self.task, self.sim
         limit = int(task.time_limit)
-        key = (limit, task.observation_dim, actor.discrete)
+        key = (limit, task.observation_dim)
         if key not in self._buffers:
             self._buffers[key] = (
                 np.empty((limit + 1, task.observation_dim)),
-                np.empty(limit, dtype=np.int64) if actor.discrete else np.empty((limit, 1)),
+                np.empty((limit, 1)),  # the kernels store every action as a float
                 np.empty(limit),
             )
         obs, actions, rewards = self._buffers[key]
         sim.set_state(s0.reshape(1, -1))
         obs[0] = task.observe_one(sim)[0]
-        center, inv, weights, biases, hidden, x, cdf = self._arrays(actor)
-        net = (center, inv, weights, biases, hidden, x)
-        if actor.discrete:
-            T, failed, reached, truncated, score, rechecked = self.kernel(
-                self.args, *net, cdf, rng, limit, obs, actions, rewards, self.tol
-            )
-        else:
-            bounds = np.array([actor.low[0], actor.high[0]], dtype=np.float64)
-            T, failed, reached, truncated, score, rechecked = self.gaussian_kernel(
-                self.args, *net, bounds, rng, limit, obs, actions, rewards
-            )
+        T, failed, reached, truncated, score, rechecked = self._episode(
+            actor, self.args, rng, limit, obs, actions, rewards
+        )
         self.rechecked += rechecked
         score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
         return {
             "obs": obs[: T + 1].astype(np.float32),
-            "actions": actions[:T].copy(),
+            # as run_episode stacks them: integers of a discrete policy, rows of a Gaussian's
+            "actions": actions[:T, 0].astype(np.int64) if actor.discrete else actions[:T].copy(),
             "env_rewards": rewards[:T].astype(np.float32),
             "failed": bool(failed),
             "reached": bool(reached),
