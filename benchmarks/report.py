@@ -14,6 +14,10 @@ Tables
 ``ablation``
     RPCL against its controls (``rpcl-rho0``, ``constant-reward``, ``frozen-reward``,
     ``ac-env``) and its other variants (``paper-literal``).
+``seeds``
+    Per learner row and task, how many seeds succeed (from ≥ 90 % of the evaluation
+    states), final policy and early-stopped: a mean success rate does not tell every seed
+    half-way from half the seeds all the way.
 ``stability``
     Per seed, the final policy against its best snapshot (late collapses).
 ``early_stop``

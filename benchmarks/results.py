@@ -21,6 +21,9 @@ from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, expand
 
 IRL_BASELINES = ("bc", "gail", "max-margin", "maxent")
 CONTROLS = ("rpcl-rho0", "constant-reward", "frozen-reward", "ac-env")
+# A seed's policy succeeds when it succeeds from this share of the states (the selection
+# rule's validation states, the seeds table's evaluation states).
+SUCCESS_RATE = 0.9
 
 
 # -- collecting results ---------------------------------------------------------------------

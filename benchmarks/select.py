@@ -28,10 +28,9 @@ from typing import Any
 import numpy as np
 
 from benchmarks.commands import on_store, results_parser
+from benchmarks.results import SUCCESS_RATE
 from benchmarks.store import ResultStore
 from benchmarks.tabular import markdown_table
-
-SUCCESS_RATE = 0.9
 
 
 def validation_rows(out: str | Path, method: str = "rpcl") -> list[dict[str, Any]]:

@@ -228,3 +228,34 @@ def test_report_of_a_store_filled_in_phases_holds_the_whole_suite(tmp_path, caps
 
     assert report_main([str(tmp_path), "--suite", str(tmp_path / "nope.toml")]) == 2
     assert "nope.toml does not exist" in capsys.readouterr().err
+
+
+def test_seeds_table_counts_the_seeds_that_succeed(tmp_path):
+    """The seeds table: per row and task, the seeds whose final policy succeeds from ≥ 90 %
+    of the states. Recommended's seeds 0 and 1 succeed on 1 state of 4, a third seed on all
+    4: one seed of three, whatever the mean success rate (50 %)."""
+    from benchmarks.tables import build_tables
+    from benchmarks.tables.seeds import succeeding_seeds
+
+    fake_store(tmp_path)
+    with ResultStore(tmp_path) as store:  # a third seed of recommended succeeding everywhere
+        store.write_cell(
+            key=("cartpole", "rpcl", "recommended", 2, "h"),
+            cell_id="rpcl-recommended-2",
+            kind="train",
+            status="done",
+            cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
+            evaluations=[_ev([1000, 1000, 1000, 1000])],
+            train={"reward_diagnostics": SHAPED, "validation": None, "episodes": 10},
+            error=None,
+            snapshots=[],
+        )
+    res = collect(tmp_path)
+    assert succeeding_seeds(res.group("cartpole", "rpcl", "recommended")) == [2]
+    table = next(t for t in build_tables(res) if t.name == "seeds")
+    cells = {row[0]: row[1:] for row in table.rows}
+    assert cells["RPCL [recommended]"] == ["1 / 3"]
+    assert cells["RPCL"] == ["0 / 2"]
+    csv = {(r["method"], r["variant"]): r for r in table.csv_rows()}
+    assert csv[("rpcl", "recommended")]["seeds_succeeding"] == "2"
+    assert "Seeds that succeed" in write_report(tmp_path, figures=False).read_text()
