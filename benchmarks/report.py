@@ -59,18 +59,15 @@ def write_report(
     suite: Suite | None = None,
     figures: bool = True,
     reps: int = DEFAULT_REPS,
-    whole_suite: bool = False,
+    cells: list[tuple[str, str, str, int]] | None = None,
 ) -> Path:
     """Write ``report.md``, ``tables/`` and ``figures/`` into the output folder ``out``.
 
-    ``whole_suite``: report every cell of ``suite`` from the newest record of each, whatever
-    run stored it (a store filled in phases, :func:`benchmarks.results.collect`'s ``cells``),
-    instead of the cells of the store's last run.
+    ``cells``: report these ``(robot, method, variant, seed)`` cells (e.g. a whole suite's,
+    :func:`benchmarks.results.suite_cells`) instead of the store's last run's, as
+    :func:`benchmarks.results.collect` reads them.
     """
     out = Path(out)
-    if whole_suite and suite is None:
-        raise ValueError("whole_suite needs the suite")
-    cells = suite_cells(suite) if whole_suite and suite is not None else None
     res = collect(out, suite=suite, reps=reps, cells=cells)
     tables = build_tables(res)
     table_paths = write_tables(res, tables, out / "tables")
@@ -300,10 +297,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def report() -> int:
         suite = load_suite(args.suite) if args.suite else None
-        path = write_report(
-            args.out, suite=suite, figures=not args.no_figures, whole_suite=suite is not None
-        )
-        print(path)
+        cells = suite_cells(suite) if suite is not None else None
+        print(write_report(args.out, suite=suite, figures=not args.no_figures, cells=cells))
         return 0
 
     return on_store(prog, args.out, report)

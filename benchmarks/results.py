@@ -196,8 +196,9 @@ def collect(
             meta = store.get_meta("suite")
             if meta and meta.get("text"):
                 suite = parse_suite(meta["text"], source=meta.get("source", "<store>"))
-        expected = [tuple(k) for k in store.get_meta("expected_keys", []) or []]
-        if cells is not None:
+        if cells is None:
+            expected = [tuple(k) for k in store.get_meta("expected_keys", []) or []]
+        else:
             expected = [(*k, ANY_HASH) for k in cells]
         notes = list(store.get_meta("notes", []) or [])
         latest = store.latest(status="done")

@@ -3,6 +3,8 @@ selection rule (benchmarks.verdict, benchmarks.select)."""
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import pytest
 
@@ -32,28 +34,30 @@ def _ev(scores):
     return Evaluation("final", "states", scores, scores.astype(int), scores >= 1000, {})
 
 
+def write_fake_cell(store, method, seed, scores, variant="default", diag=None, val=None):
+    """One done cart-pole cell (hash "h") evaluated on the given per-state scores."""
+    train = None
+    if not method.startswith("demonstrator:"):
+        train = {"reward_diagnostics": diag, "validation": val, "episodes": 10}
+    store.write_cell(
+        key=("cartpole", method, variant, seed, "h"),
+        cell_id=f"{method}-{variant}-{seed}",
+        kind="demonstrator" if method.startswith("demonstrator:") else "train",
+        status="done",
+        cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
+        evaluations=[_ev(scores)],
+        train=train,
+        error=None,
+        snapshots=[],
+    )
+
+
 def fake_store(out):
     """Cart-pole: a demonstrator; RPCL default (flat reward) and recommended (shaped, better
     than the demonstrator on 3 of 4 states); constant reward as its control."""
     demo = np.array([500.0, 500.0, 1000.0, 500.0])
     with ResultStore(out) as store:
-
-        def cell(method, seed, scores, variant="default", diag=None, val=None):
-            train = None
-            if not method.startswith("demonstrator:"):
-                train = {"reward_diagnostics": diag, "validation": val, "episodes": 10}
-            store.write_cell(
-                key=("cartpole", method, variant, seed, "h"),
-                cell_id=f"{method}-{variant}-{seed}",
-                kind="demonstrator" if method.startswith("demonstrator:") else "train",
-                status="done",
-                cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
-                evaluations=[_ev(scores)],
-                train=train,
-                error=None,
-                snapshots=[],
-            )
-
+        cell = partial(write_fake_cell, store)
         cell("demonstrator:lqr-paper", 0, demo)
         for seed in (0, 1):
             cell(
@@ -239,17 +243,7 @@ def test_seeds_table_counts_the_seeds_that_succeed(tmp_path):
 
     fake_store(tmp_path)
     with ResultStore(tmp_path) as store:  # a third seed of recommended succeeding everywhere
-        store.write_cell(
-            key=("cartpole", "rpcl", "recommended", 2, "h"),
-            cell_id="rpcl-recommended-2",
-            kind="train",
-            status="done",
-            cell={"config": {"reward_source": "learned"}, "demonstrator": "lqr-paper"},
-            evaluations=[_ev([1000, 1000, 1000, 1000])],
-            train={"reward_diagnostics": SHAPED, "validation": None, "episodes": 10},
-            error=None,
-            snapshots=[],
-        )
+        write_fake_cell(store, "rpcl", 2, [1000, 1000, 1000, 1000], "recommended", SHAPED)
     res = collect(tmp_path)
     assert succeeding_seeds(res.group("cartpole", "rpcl", "recommended")) == [2]
     table = next(t for t in build_tables(res) if t.name == "seeds")
