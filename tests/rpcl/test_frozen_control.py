@@ -22,7 +22,7 @@ def reward_parameters(method: str, overrides: dict, seed: int) -> torch.Tensor:
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_frozen_reward_is_rpcl_initial_reward(seed):
-    recommended = {"reward_step_scale": "horizon", "reward_l2": 100.0, "reward_lr": 0.1}
+    recommended = {"reward_optimizer": "adam", "reward_lr": 0.01}
     rpcl = reward_parameters("rpcl", recommended, seed)
     frozen = reward_parameters("frozen-reward", {}, seed)
     assert torch.equal(rpcl, frozen)
