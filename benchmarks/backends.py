@@ -26,11 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cell import WORKER_LOG, run_cell, run_cell_on_ray, worker_init
+from benchmarks.cell import run_cell, run_cell_on_ray
 from benchmarks.store import (
     Key,
 )
 from benchmarks.suite import Cell
+from benchmarks.worker import WORKER_LOG, worker_init
 
 
 @dataclass

@@ -36,12 +36,6 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.backends import Job, Runner
-
-# Re-exported under their old names: a suite process started before the runner was split
-# pickles its workers' entry points as benchmarks.runner.<name>, and its spawned workers
-# import them from here.
-from benchmarks.cell import run_cell, worker_init  # noqa: F401
-from benchmarks.cell import run_cell_on_ray as _ray_run_cell  # noqa: F401
 from benchmarks.progress import Progress
 from benchmarks.report import write_report
 from benchmarks.store import (

@@ -51,7 +51,7 @@ default Γ) run once; the cell records the other names as aliases.
 
 ``early_stop = true`` (the suite's, or a group's for its cells): after training, each
 learner cell scores its policy snapshots and final checkpoint on the task's validation
-states, chooses one by the rule of :func:`benchmarks.cell.choose_on_validation` (the
+states, chooses one by the rule of :func:`benchmarks.early_stop.choose_on_validation` (the
 highest validation success, then the better mean score, then the earlier episode), and
 evaluates only that one on the cell's evaluation states; the store keeps it as the cell's
 ``early-stop`` evaluation with the choice, and the report's ``early_stop`` table shows it

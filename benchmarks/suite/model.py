@@ -119,7 +119,7 @@ class Cell:
     early_stop
         A training cell also chooses, after training, its policy best on validation states
         among its snapshots and final checkpoint, and evaluates that one on the same
-        evaluation states (:func:`benchmarks.cell.choose_on_validation`).
+        evaluation states (:func:`benchmarks.early_stop.choose_on_validation`).
     """
 
     robot: str

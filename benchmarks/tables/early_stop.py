@@ -182,7 +182,7 @@ def table_early_stop(res: Results) -> EarlyStopTable:
         "the better mean validation score in the task's direction, then the earlier "
         "episode — before the chosen policy was run on the same fixed evaluation states as "
         "the final one. The evaluation states never enter the choice "
-        "(`benchmarks.cell.choose_on_validation`; `python -m benchmarks.early_stop` does "
+        "(`benchmarks.early_stop.choose_on_validation`; `python -m benchmarks.early_stop` does "
         "the same on any run directory).",
         "Chosen episode `final (E)`, or a snapshot marked `(= final)` (its weights are the "
         "final checkpoint's): the two policies are the same; `(all tie)`: every candidate "

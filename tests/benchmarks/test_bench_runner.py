@@ -14,12 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.cell import FAULT_ENV
 from benchmarks.results import collect
 from benchmarks.runner import run_suite
 from benchmarks.store import ResultStore
 from benchmarks.suite import parse_suite
 from benchmarks.tables import build_tables
+from benchmarks.worker import FAULT_ENV
 
 TINY = """
 name = "tiny"

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import benchmarks.cell as cell
+import benchmarks.early_stop as early_stop
+import benchmarks.scoring as scoring
 from benchmarks.early_stop import best_on_validation, candidates, main
 from robots import RobotError, load_task
 from rpcl.train import train_run
@@ -40,7 +42,7 @@ def test_rule_success_first_then_score_in_the_task_direction(run_dir, monkeypatc
         ]
         + [{"n": 5, "score_mean": 10.0, "success_rate": 0.0}] * n
     )
-    monkeypatch.setattr(cell, "validation_score", lambda task, policy: next(fake))
+    monkeypatch.setattr(early_stop, "validation_score", lambda task, policy: next(fake))
     result = best_on_validation(task, run_dir, eval_states=5)
     assert result["chosen"]["path"] == result["validation"][1]["path"]
     assert result["evaluation"]["n"] == 5
@@ -81,14 +83,14 @@ def test_the_choice_reads_validation_states_only(run_dir, monkeypatch):
 
     monkeypatch.setattr(task, "validation_states", validation)
     monkeypatch.setattr(task, "evaluation_states", evaluation)
-    scored, best = cell.choose_on_validation(task, run_dir)
+    scored, best = early_stop.choose_on_validation(task, run_dir)
     assert len(calls) == len(candidates(run_dir)) == len(scored)  # one validation set each
     assert best in scored
     # A score already known (a cell's final checkpoint, validated once) is not rolled out again.
     final = candidates(run_dir)[-1][1]
     v = {k: scored[-1][k] for k in ("n", "score_mean", "success_rate")}
     calls.clear()
-    again, best_again = cell.choose_on_validation(task, run_dir, known={final: v})
+    again, best_again = early_stop.choose_on_validation(task, run_dir, known={final: v})
     assert len(calls) == len(scored) - 1
     assert again == scored and best_again == best
     # The evaluation states are read only after the choice, to evaluate the chosen policy.
@@ -186,7 +188,7 @@ def test_a_suite_stores_the_early_stopped_policy_reports_it_and_resumes_it(tmp_p
     assert ev.initial_states == final.initial_states and len(ev.scores) == 6  # same states
     choice = ev.summary["early_stop"]
     assert [c["episode"] for c in choice["validation"]] == [1, 2, 3, None]  # snapshots, final
-    assert all(c["n"] == cell.VALIDATION_STATES for c in choice["validation"])
+    assert all(c["n"] == scoring.VALIDATION_STATES for c in choice["validation"])
     best = max(
         choice["validation"],
         key=lambda c: (c["success_rate"], c["score_mean"], -choice["validation"].index(c)),
@@ -277,4 +279,4 @@ def test_a_failed_early_stop_keeps_the_final_result(tmp_path, monkeypatch):
     evaluations, summary = cell._execute(train, tmp_path / "run")
     assert [e.which for e in evaluations] == ["final"]
     assert "RuntimeError: no candidate could be loaded" in summary["early_stop_error"]
-    assert summary["validation"]["n"] == cell.VALIDATION_STATES
+    assert summary["validation"]["n"] == scoring.VALIDATION_STATES
