@@ -5,8 +5,7 @@ of its MJCF is linearised about the task's operating point with analytical deriv
 (``pin.computeABADerivatives``, :mod:`controllers.linear`), discretised at the control
 period, and the gain computed by python-control's ``dlqr``. :class:`PaperCartPoleLQR` is
 the fixed gain printed in the paper (Section 4.1), kept as its own demonstrator because it
-leaves headroom. :func:`linearize_upright` is the cart-pole's linearisation about
-``q = v = 0`` as first written (kept: tests check it against finite differences).
+leaves headroom.
 """
 
 from __future__ import annotations
@@ -19,19 +18,6 @@ import numpy as np
 from controllers.base import Demonstrator
 from controllers.linear import linearize, regulator_weights
 from robots import RobotError, Task
-
-
-def linearize_upright(task: Task) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time ``(A, B)`` of the cart-pole about ``q = v = 0``, state ``(q, v)``.
-
-    The generic :func:`controllers.linear.linearize` at the cart-pole's operating point (the
-    centre of its initial states, upright at rest); ``B`` maps one unit of actuator control
-    (``ctrl``) to state derivatives: the actuator's gear times ``M⁻¹``.
-    """
-    lin = linearize(task)
-    if np.any(lin.x0 != 0):
-        raise RobotError(f"{task.task_id}: the operating point is not q = v = 0")
-    return lin.A, lin.B
 
 
 class LQR(Demonstrator):
@@ -122,8 +108,3 @@ class PaperCartPoleLQR(Demonstrator):
 
     def params(self) -> dict[str, Any]:
         return {"K": self.K.tolist()}
-
-
-# The class's name before ``lqr`` became generic; installed entry-point metadata written by
-# older checkouts still points here.
-CartPoleLQR = LQR

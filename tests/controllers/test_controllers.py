@@ -7,7 +7,8 @@ import pinocchio as pin
 import pytest
 
 from controllers import Demonstrator, demonstrator_classes, demonstrators_for, load_demonstrator
-from controllers.lqr import LQR, PaperCartPoleLQR, linearize_upright
+from controllers.linear import linearize
+from controllers.lqr import LQR, PaperCartPoleLQR
 from robots import RobotError, load_task
 from rpcl.evaluation import rollout
 
@@ -26,7 +27,9 @@ def test_registry():
 # -- LQR ----------------------------------------------------------------------------------
 def test_linearisation_matches_finite_differences_of_aba(cartpole):
     """A, B from pin.computeABADerivatives vs central differences of pin.aba at upright."""
-    A, B = linearize_upright(cartpole)
+    lin = linearize(cartpole)
+    np.testing.assert_array_equal(lin.x0, np.zeros(4))  # the operating point: upright at rest
+    A, B = lin.A, lin.B
     model = cartpole.pinocchio_model()
     data = model.createData()
     gear = cartpole.model.actuator("push").gear[0]
