@@ -165,3 +165,34 @@ def write_reference(tmp_path: Path) -> Path:
     path = tmp_path / "reference.toml"
     path.write_text(REFERENCE)
     return path
+
+
+def tiny_suite(
+    *,
+    name: str = "tiny",
+    eval_states: int = 3,
+    methods: tuple[str, ...] = (),
+    demonstrator: str = "lqr",
+    episodes: int | None = None,
+    checkpoint_every_s: float | None = None,
+    evaluate_demonstrators: bool = True,
+) -> str:
+    """The TOML of a one-robot cart-pole suite with one seed, small enough for a test.
+
+    ``methods`` are the learner cells (none: the demonstrator's cell alone), each trained
+    for ``episodes``; ``evaluate_demonstrators=False`` leaves the demonstrator's own cell
+    out (``demonstrators = []``).
+    """
+    lines = [f'name = "{name}"', "seeds = [0]", f"eval_states = {eval_states}"]
+    if checkpoint_every_s is not None:
+        lines.append(f"checkpoint_every_s = {checkpoint_every_s}")
+    if methods:
+        lines += ["", "[[group]]", "methods = [" + ", ".join(f'"{m}"' for m in methods) + "]"]
+    lines += ["", "[[robot]]", 'task = "cartpole"', f'demonstrator = "{demonstrator}"']
+    if not methods:
+        lines.append("methods = []")
+    if not evaluate_demonstrators:
+        lines.append("demonstrators = []")
+    if episodes is not None:
+        lines.append(f"episodes = {episodes}")
+    return "\n".join(lines) + "\n"

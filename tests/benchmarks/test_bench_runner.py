@@ -20,21 +20,18 @@ from benchmarks.store import ResultStore
 from benchmarks.suite import parse_suite
 from benchmarks.tables import build_tables
 from benchmarks.worker import FAULT_ENV
+from tests.helpers import tiny_suite
 
-TINY = """
-name = "tiny"
-seeds = [0]
-eval_states = 20
-checkpoint_every_s = 0.2
 
-[[group]]
-methods = ["ac-env"]
-
-[[robot]]
-task = "cartpole"
-demonstrator = "lqr-paper"
-episodes = {episodes}
-"""
+def tiny(episodes: int, eval_states: int = 20) -> str:
+    """The runner's test suite: ac-env and the demonstrator on the cart-pole, one seed."""
+    return tiny_suite(
+        eval_states=eval_states,
+        methods=("ac-env",),
+        demonstrator="lqr-paper",
+        episodes=episodes,
+        checkpoint_every_s=0.2,
+    )
 
 
 def _done_count(db: Path) -> int:
@@ -61,7 +58,7 @@ def _lock_free(lock: Path) -> bool:
 def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     episodes = 200
     preset = tmp_path / "tiny.toml"
-    preset.write_text(TINY.format(episodes=episodes))
+    preset.write_text(tiny(episodes))
     out = tmp_path / "out"
     db = out / "results.sqlite"
     cmd = [sys.executable, "-m", "rpcl.cli", "bench", "--preset", str(preset), "--out", str(out)]
@@ -163,7 +160,7 @@ def _table_rows(out: Path) -> list[dict]:
 @pytest.mark.slow  # starts a Ray cluster
 def test_ray_backend_gives_the_same_table_as_local(tmp_path):
     ray = pytest.importorskip("ray")
-    suite = parse_suite(TINY.format(episodes=3).replace("eval_states = 20", "eval_states = 10"))
+    suite = parse_suite(tiny(3, eval_states=10))
     run_suite(suite, tmp_path / "local", workers=1, report=False, progress=False)
     try:
         ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)

@@ -14,6 +14,7 @@ from benchmarks.runner import run_suite
 from benchmarks.store import Evaluation, ResultStore, Snapshot, divergence
 from benchmarks.suite import parse_suite
 from benchmarks.tables import table_stability
+from tests.helpers import tiny_suite
 
 DIVERGED = (
     "Traceback (most recent call last):\n  ...\nrobots.base.RobotError: training diverged at "
@@ -157,21 +158,15 @@ def test_stability_ablation_and_table3_from_a_store(tmp_path):
     assert (tmp_path / "tables" / "stability.tex").exists()
 
 
-TINY = """
-name = "tiny-snapshots"
-seeds = [0]
-eval_states = 6
-checkpoint_every_s = 30
-
-[[group]]
-methods = ["ac-env"]
-
-[[robot]]
-task = "cartpole"
-demonstrator = "lqr-paper"
-demonstrators = []
-episodes = 3
-"""
+TINY = tiny_suite(
+    name="tiny-snapshots",
+    eval_states=6,
+    methods=("ac-env",),
+    demonstrator="lqr-paper",
+    episodes=3,
+    checkpoint_every_s=30,
+    evaluate_demonstrators=False,
+)
 
 
 def test_a_real_cell_stores_its_snapshot_scores(tmp_path):

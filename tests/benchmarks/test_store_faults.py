@@ -19,17 +19,9 @@ from hypothesis import strategies as st
 
 from benchmarks.report import main as report_main
 from benchmarks.store import STORE_NAME, ResultStore, StoreError, lock_results_dir
-from tests.helpers import REPO_ROOT, fake_store, write_reference
+from tests.helpers import REPO_ROOT, fake_store, tiny_suite, write_reference
 
-TINY_SUITE = """
-name = "tiny"
-seeds = [0]
-eval_states = 3
-[[robot]]
-task = "cartpole"
-demonstrator = "lqr"
-methods = []
-"""
+TINY_SUITE = tiny_suite()
 
 
 def _snapshot(folder: Path) -> dict[str, str]:

@@ -3,6 +3,7 @@ trains and evaluates through ``rpcl train``'s path (train_run) on a tiny budget.
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 
@@ -133,7 +134,19 @@ def test_each_baseline_trains_and_evaluates_from_the_cli_path(
     kw = dict(method=method, demonstrator=demonstrator, overrides=overrides, progress=False)
     summary = train_run(robot, episodes=episodes, out=out, **kw)
     assert summary["demonstrations"] == 3
-    assert summary["demo_transitions"] > 0 and summary["env_steps"] >= 0
+    assert summary["demo_transitions"] > 0
+    curve = list(csv.DictReader((out / "curve.csv").open()))
+    trained = sum(int(r["length"]) for r in curve)  # the learner's own episodes
+    if method == "bc":  # trains on the demonstrations alone; its curve is evaluation only
+        assert summary["env_steps"] == 0
+    elif method == "gail":  # one actor-critic episode per row of the curve
+        assert summary["env_steps"] == trained
+    elif method == "maxent":  # the model's samples: bins x actions x model_samples
+        assert summary["env_steps"] == 8 * 8 * 3 * 10
+    else:  # max-margin: its episodes, plus mu_episodes for mu^(0) and after each iteration
+        mu_rollouts = 2 * (1 + episodes // 3)
+        extra = summary["env_steps"] - trained
+        assert mu_rollouts <= extra <= mu_rollouts * load_task(robot).time_limit
     saved = json.loads((out / "summary.json").read_text())
     assert saved["method"] == method and saved["baseline"]["demo_episodes"] == 3
     assert len((out / "curve.csv").read_text().splitlines()) == episodes + 1

@@ -74,17 +74,40 @@ def test_a_payload_that_would_write_a_file_never_runs(tmp_path, run_cli):
     assert not marker.exists()
 
 
-def test_a_real_checkpoint_round_trips(run_dir):
-    state = load_checkpoint(run_dir)
+def test_a_real_checkpoint_round_trips(tmp_path, cartpole):
+    """A trained learner's state, saved and loaded, is the same state: every weight, the
+    inventory's trajectories and the generators; and the policy it gives is the learner's."""
+    from controllers import load_demonstrator
+    from rpcl.config import default_config
+    from rpcl.learner import RPCL
+    from rpcl.sources import OnlineDemonstrations
+
+    demos = OnlineDemonstrations(cartpole, load_demonstrator("lqr", cartpole), "lqr")
+    learner = RPCL(cartpole, default_config("cartpole", episodes=3), demos, seed=0)
+    learner.train()
+    save_checkpoint(tmp_path / "checkpoint.pt", {"learner": learner.state_dict()})
+    state = load_checkpoint(tmp_path / "checkpoint.pt")
+    for net in ("policy", "critic", "reward"):
+        mine = getattr(learner, net).state_dict()
+        assert state["learner"][net].keys() == mine.keys()
+        for name, weight in mine.items():
+            assert torch.equal(state["learner"][net][name], weight), f"{net}.{name}"
+    saved = state["learner"]["inventory"]
+    assert len(saved) == len(learner.inventory.items) > 0
+    for back, kept in zip(saved, learner.inventory.items, strict=True):
+        np.testing.assert_array_equal(back.obs, kept.obs)
+        np.testing.assert_array_equal(back.actions, kept.actions)
+    assert state["learner"]["rng"] == learner.rng.bit_generator.state
+    observations = cartpole.evaluation_states(8)[:, :4]
+    policy = load_policy(tmp_path / "checkpoint.pt", cartpole)
+    np.testing.assert_array_equal(
+        policy.act(observations, observations), learner.actor.greedy(observations)
+    )
     assert state["format_version"] == FORMAT_VERSION
     inventory = state["learner"]["inventory"]
     assert inventory and type(inventory[0]).__name__ == "Trajectory"
     assert isinstance(inventory[0].obs, np.ndarray)
     assert isinstance(state["learner"]["rng"]["state"]["state"], int)
-    from robots import load_task
-
-    policy = load_policy(run_dir, load_task("cartpole"))
-    assert policy.act(np.zeros((2, 4)), np.zeros((2, 4))).shape == (2,)
 
 
 def test_plain_conversion_is_its_own_inverse():
@@ -236,6 +259,11 @@ def test_fuzz_checkpoint_structures(tmp_path, cartpole, learner):
 
 
 def test_copied_run_dir_still_evaluates(tmp_path, run_dir, cartpole):
+    from rpcl.evaluation import evaluate
+
     copy = tmp_path / "copy"
     shutil.copytree(run_dir, copy)
-    assert load_policy(copy / "checkpoint.pt", cartpole) is not None
+    original = evaluate(cartpole, load_policy(run_dir / "checkpoint.pt", cartpole), 20)
+    copied = evaluate(cartpole, load_policy(copy / "checkpoint.pt", cartpole), 20)
+    np.testing.assert_array_equal(copied.scores, original.scores)
+    assert copied.initial_states == original.initial_states

@@ -12,7 +12,7 @@ from robots import RobotError, load_task
 from rpcl.config import default_config
 from rpcl.learner import RPCL, NonFiniteError, Trajectory
 from rpcl.sources import OnlineDemonstrations
-from rpcl.utility import fibonacci, stereo_utility
+from rpcl.utility import fibonacci, reward_update_episodes, stereo_utility
 from tests.helpers import Alternate, PointTask, small_config
 
 
@@ -92,7 +92,9 @@ def test_short_cartpole_run_ranks_demonstrations_above_random():
     demos = OnlineDemonstrations(task, demo_policy, "lqr-paper")
     learner = RPCL(task, default_config("cartpole", episodes=60), demos, seed=0)
     learner.train()
-    assert learner.demonstrations_used > 0
+    # One demonstration per φ step: K per reward step of the Fibonacci schedule.
+    updates = reward_update_episodes(learner.episode)
+    assert learner.demonstrations_used == len(updates) * learner.config.reward_steps > 0
 
     def utility(traj: Trajectory) -> float:
         with torch.no_grad():
