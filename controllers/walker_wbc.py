@@ -12,7 +12,7 @@ wrench ``λ = (f_x, f_z, m_y)`` (3), all from the Pinocchio model of walker.xml:
 * the motors' torque ranges (gear × ``ctrlrange``).
 
 The cost is the weighted squared error to the gait's desired accelerations — the SIMBICON
-state machine and PD targets of :mod:`controllers.walker_gait`, with its CMA-ES-optimised
+state machine and PD targets of :mod:`controllers.walker_simbicon`, with its CMA-ES-optimised
 parameters: torso pitch (weight 10), swing thigh in the world frame, swing knee (1), swing
 ankle (0.3), stance knee (1) and stance ankle (0.03) — plus ``10⁻³ Σ (τ_i / gear_i)²``. The
 weights were chosen by hand on the first 64 fixed states (a stance-ankle weight of 0.1
@@ -35,7 +35,8 @@ import numpy as np
 
 from controllers.base import Demonstrator
 from controllers.mpc import SolveLog
-from controllers.walker_gait import ARTIFACT, Simbicon, load_artifact
+from controllers.walker_gait_artifact import ARTIFACT, load_artifact
+from controllers.walker_simbicon import Simbicon
 from robots import Task
 
 

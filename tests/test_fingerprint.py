@@ -113,6 +113,15 @@ EXPECTED_BY_CPU: dict[str, dict[str, str]] = {
         "mountaincar-continuous": "e15e22d99aca6fd1",
         "walker": "22f202f6703f6139",
     },
+    "AMD EPYC [avx avx2 fma]": {  # recorded on main at 1b8f3da
+        "cartpole": "fc6cb671d22b2e2b",
+        "cartpole-continuous": "2fe5de5cbe4166e8",
+        "crazyflie": "b10bfe1050bd1884",
+        "crazyflie-continuous": "54227240a157af6d",
+        "mountaincar": "fa673fcae7ce7033",
+        "mountaincar-continuous": "eb4132a5f6a20005",
+        "walker": "bc1e0e745a79b53d",
+    },
 }
 
 

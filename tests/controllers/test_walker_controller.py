@@ -12,22 +12,11 @@ import pytest
 
 from controllers import load_demonstrator
 from controllers.walker_cmaes import CMAES
-from controllers.walker_gait import (
-    ARTIFACT,
-    DEFAULT_SETTINGS,
-    LEFT,
-    PARAMS,
-    RIGHT,
-    Simbicon,
-    WalkerGait,
-    WalkerModel,
-    from_unit,
-    inputs_hash,
-    load_artifact,
-    optimise,
-    param_bounds,
-    to_unit,
-)
+from controllers.walker_gait import WalkerGait
+from controllers.walker_gait_artifact import ARTIFACT, DEFAULT_SETTINGS, inputs_hash, load_artifact
+from controllers.walker_gait_search import optimise
+from controllers.walker_model import LEFT, RIGHT, WalkerModel
+from controllers.walker_simbicon import PARAMS, Simbicon, from_unit, param_bounds, to_unit
 from robots import RobotError
 from robots.walker.task import Walker
 

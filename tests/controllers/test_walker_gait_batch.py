@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.walker_gait import WalkerModel
+from controllers.walker_model import WalkerModel
 from robots import load_task
 
 
