@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from robots.base import ActionSpec, StepResult
-from robots.mujoco_task import MujocoSimulator, MujocoTask
+from robots.cartpole.reward import REWARD, failed
+from robots.mujoco_task import MujocoSimulator, MujocoTask, joint_addresses
 
 
 class CartPole(MujocoTask):
@@ -50,14 +51,24 @@ class CartPole(MujocoTask):
     theta_threshold = 12 * 2 * np.pi / 360
     # Failure bounds for x and θ, about 1 m/s and 1 rad/s for the velocities.
     observation_scale = (x_threshold, 1.0, theta_threshold, 1.0)
-    _limits = np.array([x_threshold, theta_threshold])  # on qpos = (x, θ)
     initial_half_width = 0.05  # every state component uniform in [-0.05, 0.05], as gymnasium
 
     def sample_initial_states(self, rng: np.random.Generator, n: int) -> np.ndarray:
         w = self.initial_half_width
         return rng.uniform(-w, w, size=(n, self.state_dim))
 
-    _observed = np.array([0, 2, 1, 3])  # state (x, θ, ẋ, θ̇) -> observation (x, ẋ, θ, θ̇)
+    def __init__(self, variant: str | None = None, model_path: str | Path | None = None):
+        super().__init__(variant, model_path)
+        (q_cart, v_cart), (q_pole, v_pole) = (
+            joint_addresses(self.model, j) for j in self.required_joints
+        )
+        #: qpos addresses of the cart's position x and the pole's angle θ
+        self.x, self.theta = q_cart.start, q_pole.start
+        #: qvel addresses of their velocities (in the state: ``nq +`` them)
+        self.x_dot, self.theta_dot = v_cart.start, v_pole.start
+        nq = self.model.nq
+        # state (qpos, qvel) -> observation (x, ẋ, θ, θ̇)
+        self._observed = np.array([self.x, nq + self.x_dot, self.theta, nq + self.theta_dot])
 
     def observe(self, state: np.ndarray) -> np.ndarray:
         return state[:, self._observed]
@@ -70,42 +81,43 @@ class CartPole(MujocoTask):
 
     def step(self, sim: MujocoSimulator, action: np.ndarray) -> StepResult:
         if sim.batch_size == 1:
-            reward, score, failed, reached = self.step_one(sim, action)
+            reward, score, fell, reached = self.step_one(sim, action)
             return StepResult(
                 reward=np.array([reward]),
                 score=np.array([score]),
-                failed=np.array([failed]),
+                failed=np.array([fell]),
                 reached=np.array([reached]),
             )
         sim.advance(self.control(action), self.frame_skip)
-        over = np.abs(sim.qpos) > self._limits  # (B, 2): x and θ against their limits
-        failed = over[:, 0] | over[:, 1]
-        ones = np.ones(sim.batch_size)
+        q = sim.qpos
+        ended = failed(q[:, self.x], q[:, self.theta], self.x_threshold, self.theta_threshold)
+        ones = np.full(sim.batch_size, REWARD)
         reached = np.zeros(sim.batch_size, dtype=bool)
-        return StepResult(reward=ones, score=ones, failed=failed, reached=reached)
+        return StepResult(reward=ones, score=ones, failed=ended, reached=reached)
 
     def step_one(self, sim: MujocoSimulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
-        """:meth:`step` for one copy (training roll-outs), on Python floats: the same
-        control and the same failure test as the batched path, without its temporaries."""
+        """:meth:`step` for one copy (training roll-outs): the same control, reward and
+        failure test (:mod:`robots.cartpole.reward`) as the batched path, without its
+        temporaries."""
         a = action.item()
         sim.advance(2.0 * a - 1.0 if self.action_spec.discrete else a, self.frame_skip)
-        x, theta = sim.qpos.tolist()[0]
-        x_max, theta_max = self._limit_floats
-        return 1.0, 1.0, abs(x) > x_max or abs(theta) > theta_max, False
-
-    _limit_floats = tuple(_limits.tolist())
+        q = sim.qpos[0]
+        ended = failed(q[self.x], q[self.theta], self.x_threshold, self.theta_threshold)
+        return REWARD, REWARD, bool(ended), False
 
     def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
         """``observe(get_state())`` of the one copy, built from the state's floats. Its
         free-joint-less copy has a zero offset, and ``q - 0.0`` is ``q`` (also for -0.0)."""
-        (x, theta), (x_dot, theta_dot) = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
-        return np.array([[x, x_dot, theta, theta_dot]])
+        q, v = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
+        return np.array([[q[self.x], v[self.x_dot], q[self.theta], v[self.theta_dot]]])
 
     def one_copy_kernel(self, sim: MujocoSimulator) -> tuple[Callable, tuple]:
         """:meth:`step_one` and :meth:`observe_one` compiled as one step
         (:mod:`robots.cartpole.fast`), on the MjData arrays of the one-copy ``sim``."""
         from robots.cartpole.fast import step_kernel  # numba compiles it on first use
 
-        step = step_kernel(self.frame_skip, self.action_spec.discrete, *self._limit_floats)
+        addresses = (self.x, self.theta, self.x_dot, self.theta_dot)
+        limits = (self.x_threshold, self.theta_threshold)
+        step = step_kernel(self.frame_skip, self.action_spec.discrete, addresses, limits)
         data = sim.data
         return step, (sim.model._address, data._address, data.qpos, data.qvel, data.ctrl)

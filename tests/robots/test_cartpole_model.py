@@ -163,3 +163,21 @@ def test_one_control_step_is_close_to_gymnasium(cartpole):
         np.testing.assert_allclose(diff[[0, 2]], 0.75 * tau**2 * acc, rtol=0.05)
         # Velocities: both integrate the same acceleration; they differ at O(tau^2).
         assert diff[[1, 3]].max() < 1e-3
+
+
+def test_one_failure_rule_for_every_step_path():
+    """robots.cartpole.reward.failed on arrays (the batch), on floats (step_one) and compiled
+    (the one-copy kernel) gives the same answers, the thresholds themselves not failing."""
+    from robots.cartpole.fast import failed_compiled
+    from robots.cartpole.reward import failed
+
+    x_max, theta_max = 2.4, 12 * 2 * np.pi / 360
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(-3, 3, 200), [2.4, -2.4, np.nextafter(2.4, 3), 0.0, 0.0]])
+    theta = np.concatenate([rng.uniform(-0.3, 0.3, 200), [0.0, 0.0, 0.0, theta_max, -0.3]])
+    on_arrays = failed(x, theta, x_max, theta_max)
+    assert on_arrays.tolist()[-5:] == [False, False, True, False, True]
+    assert [bool(failed(a, b, x_max, theta_max)) for a, b in zip(x, theta)] == on_arrays.tolist()
+    assert [failed_compiled(a, b, x_max, theta_max) for a, b in zip(x, theta)] == (
+        on_arrays.tolist()
+    )
