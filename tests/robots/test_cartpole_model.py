@@ -177,7 +177,6 @@ def test_one_failure_rule_for_every_step_path():
     theta = np.concatenate([rng.uniform(-0.3, 0.3, 200), [0.0, 0.0, 0.0, theta_max, -0.3]])
     on_arrays = failed(x, theta, x_max, theta_max)
     assert on_arrays.tolist()[-5:] == [False, False, True, False, True]
-    assert [bool(failed(a, b, x_max, theta_max)) for a, b in zip(x, theta)] == on_arrays.tolist()
-    assert [failed_compiled(a, b, x_max, theta_max) for a, b in zip(x, theta)] == (
-        on_arrays.tolist()
-    )
+    pairs = list(zip(x.tolist(), theta.tolist(), strict=True))
+    assert [bool(failed(a, b, x_max, theta_max)) for a, b in pairs] == on_arrays.tolist()
+    assert [failed_compiled(a, b, x_max, theta_max) for a, b in pairs] == on_arrays.tolist()
