@@ -23,6 +23,12 @@ from functools import cache
 import numba
 import numpy as np
 
+from robots.mountaincar import reward as rules
+
+reached = numba.njit(rules.reached)
+discrete_reward = numba.njit(rules.discrete_reward)
+continuous_reward = numba.njit(rules.continuous_reward)
+
 
 @cache
 def step_kernel(
@@ -54,10 +60,10 @@ def step_kernel(
         position = min(max(position, min_position), max_position)
         if position == min_position and velocity < 0:
             velocity = 0.0
-        terminated = position >= goal_position and velocity >= goal_velocity
+        terminated = reached(position, velocity, goal_position, goal_velocity)
         state[0], state[1] = position, velocity
         obs[0], obs[1] = position, velocity
-        return -1.0, 1.0, False, terminated
+        return discrete_reward(terminated), 1.0, False, terminated
 
     return step
 
@@ -110,9 +116,8 @@ def continuous_step_kernel(
             position = low32
         if position == low32 and velocity < 0:
             velocity = f32(0.0)
-        terminated = position >= goal32 and velocity >= goal_v32
-        a64 = np.float64(a)
-        reward = (100.0 if terminated else 0.0) - a64 * a64 * 0.1  # math.pow(a, 2) * 0.1
+        terminated = reached(position, velocity, goal32, goal_v32)
+        reward = continuous_reward(terminated, np.float64(a))
         state[0], state[1] = position, velocity
         obs[0], obs[1] = np.float64(position), np.float64(velocity)
         return reward, 1.0, False, terminated

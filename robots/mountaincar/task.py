@@ -18,6 +18,7 @@ from gymnasium.envs.classic_control.continuous_mountain_car import Continuous_Mo
 from gymnasium.envs.classic_control.mountain_car import MountainCarEnv
 
 from robots.base import ActionSpec, RobotError, Simulator, StepResult, Task
+from robots.mountaincar.reward import continuous_reward, discrete_reward, reached
 
 
 class GymnasiumMountainCars(Simulator):
@@ -116,9 +117,9 @@ class MountainCarBatch(Simulator):
         v = np.clip(v, -self.max_speed, self.max_speed)
         p = np.clip(p + v, self.min_position, self.max_position)
         v = np.where((p == self.min_position) & (v < 0), 0.0, v)
-        terminated = (p >= self.goal_position) & (v >= self.goal_velocity)
+        terminated = reached(p, v, self.goal_position, self.goal_velocity)
         self.position, self.velocity = p, v
-        return np.full(self.batch_size, -1.0), terminated
+        return discrete_reward(terminated), terminated
 
     def _step_continuous(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # continuous_mountain_car.py, step(), with NumPy's float32 promotion spelled out.
@@ -138,9 +139,8 @@ class MountainCarBatch(Simulator):
         p = np.where(p > f32(self.max_position), f32(self.max_position), p)
         p = np.where(p < f32(self.min_position), f32(self.min_position), p)
         v = np.where((p == f32(self.min_position)) & (v < 0), f32(0.0), v)
-        terminated = (p >= f32(self.goal_position)) & (v >= f32(self.goal_velocity))
-        a64 = a.astype(np.float64)
-        reward = np.where(terminated, 100.0, 0.0) - a64 * a64 * 0.1  # math.pow(a, 2) * 0.1
+        terminated = reached(p, v, f32(self.goal_position), f32(self.goal_velocity))
+        reward = continuous_reward(terminated, a.astype(np.float64))
         self.position, self.velocity = p.astype(f32), v.astype(f32)
         return reward, terminated
 
@@ -162,8 +162,8 @@ class MountainCarBatch(Simulator):
                 position = self.min_position
             if position == self.min_position and velocity < 0:
                 velocity = 0
-            terminated = bool(position >= self.goal_position and velocity >= self.goal_velocity)
-            reward = (100.0 if terminated else 0.0) - math.pow(a, 2) * 0.1
+            terminated = bool(reached(position, velocity, self.goal_position, self.goal_velocity))
+            reward = float(continuous_reward(terminated, float(a)))
             self.one[0], self.one[1] = position, velocity  # np.float32(...) of each
             return reward, terminated
         a = int(np.asarray(action).reshape(-1)[0])
@@ -174,9 +174,9 @@ class MountainCarBatch(Simulator):
         position = min(max(position, self.min_position), self.max_position)
         if position == self.min_position and velocity < 0:
             velocity = 0.0
-        terminated = position >= self.goal_position and velocity >= self.goal_velocity
+        terminated = bool(reached(position, velocity, self.goal_position, self.goal_velocity))
         self.one[0], self.one[1] = position, velocity
-        return -1.0, terminated
+        return float(discrete_reward(terminated)), terminated
 
 
 class MountainCar(Task):
