@@ -440,7 +440,7 @@ def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
     """The drone's landings and learned reward planes (Figs. 5, 4), a walker filmstrip
     (Fig. 6), and a rendered filmstrip of every robot's RPCL policy beside its demonstrator,
     from the suite's first RPCL run on each robot, on its evaluation states."""
-    from rpcl.envs import rendering_available
+    from rpcl.rendering import rendering_available
 
     runs: dict[str, Path | None] = {}
     n_states = 50

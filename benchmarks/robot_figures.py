@@ -121,10 +121,11 @@ def robot_filmstrip(
     """MuJoCo-rendered frames of each policy's episode, one row per policy (same start).
 
     ``episodes`` maps a policy's name to its trajectory ``s_0..s_T``; each row shows
-    ``frames`` evenly spaced states of it (the robot's camera, :func:`rpcl.envs.default_camera`).
-    Raises :class:`rpcl.envs.RenderingUnavailableError` where no GL backend exists.
+    ``frames`` evenly spaced states of it (the robot's camera,
+    :func:`rpcl.rendering.default_camera`).
+    Raises :class:`rpcl.rendering.RenderingUnavailableError` where no GL backend exists.
     """
-    from rpcl.envs import StateRenderer
+    from rpcl.rendering import StateRenderer
 
     plt = pyplot()
     renderer = StateRenderer(task, *size)

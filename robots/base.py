@@ -329,6 +329,17 @@ class Task(ABC):
         """The Pinocchio model built from the same MJCF (``None`` for non-rigid-body tasks)."""
         return None
 
+    def state_renderer(self, height: int, width: int) -> Any:
+        """A renderer of this task's states, for a task not drawn from an MJCF: an object with
+        ``frame(state) -> (height, width, 3) uint8`` image and ``close()``.
+
+        The default raises: a MuJoCo robot is drawn by MuJoCo's renderer from its model
+        (``rpcl.rendering.StateRenderer``), and overriding this is how any other task is
+        drawn (MountainCar draws gymnasium's picture). Raise :class:`RobotError` naming
+        the fix where it cannot draw here (e.g. a missing package).
+        """
+        raise RobotError(f"{self.task_id} has no renderer of its own")
+
     def describe(self) -> dict[str, Any]:
         """A summary for ``rpcl robots`` and result metadata."""
         spec = self.action_spec

@@ -36,7 +36,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from robots import RobotError, Task, check_robot, load_task, robot_classes
+from robots import ABSORBING_SUFFIX, RobotError, Task, check_robot, load_task, robot_classes
 
 __all__ = [
     "check_bad_mjcf",
@@ -114,25 +114,47 @@ def _close(actual: np.ndarray, expected: np.ndarray, atol: float, what: str) -> 
 
 
 def check_gym_env(name: str) -> None:
-    """gymnasium's ``check_env`` passes on every variant's environment (``rpcl/<Env>-v0``),
-    rendering included where a GL backend exists."""
+    """gymnasium's ``check_env``, with its defaults, passes on every variant's environment
+    (``rpcl/<Env>-v0`` and its termination-free version, made by ``gymnasium.make``), and so
+    does stable-baselines3's where it is installed.
+
+    The render check is gymnasium's own: each mode the environment lists in its metadata is
+    made and drawn, and an environment lists only the modes that work here (``"human"``
+    where a display exists; ``"rgb_array"`` where a GL backend or the task's own renderer
+    does), so the check passes headless and draws where it can.
+    """
+    import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from rpcl.envs import RobotEnv, rendering_available
+    from rpcl.envs import register_envs
 
+    register_envs()
     cls = robot_classes()[name]
+    default = next(iter(cls.actions))
     for variant in cls.actions:
-        task = load_task(name if variant == next(iter(cls.actions)) else f"{name}-{variant}")
-        env = RobotEnv(task, render_mode="rgb_array" if rendering_available() else None)
-        try:
-            with warnings.catch_warnings():
-                # Unbounded observations are by design (the task states no bounds), and
-                # other render modes are tested where a display exists.
-                warnings.filterwarnings("ignore", message=".*observation space m.*infinity")
-                warnings.filterwarnings("ignore", message=".*alternative render modes")
-                check_env(env, skip_render_check=env.render_mode is None)
-        finally:
-            env.close()
+        task_id = name if variant == default else f"{name}-{variant}"
+        ids = [task_id, *([task_id + ABSORBING_SUFFIX] if cls.supports_absorbing else [])]
+        for env_id in (load_task(i).gym_id for i in ids):
+            env = gym.make(env_id)
+            try:
+                with warnings.catch_warnings():
+                    if getattr(cls, "observation_bounds", None) is None:
+                        # The task states no bounds: the observation space is unbounded
+                        # by design (robots/README.md, "Observation bounds").
+                        warnings.filterwarnings("ignore", message=".*observation space m.*infinity")
+                    check_env(env.unwrapped)
+                    _check_sb3(env.unwrapped)
+            finally:
+                env.close()
+
+
+def _check_sb3(env: Any) -> None:
+    """stable-baselines3's ``check_env`` (without its advice), where it is installed."""
+    try:
+        from stable_baselines3.common.env_checker import check_env
+    except ImportError:
+        return
+    check_env(env, warn=False)
 
 
 def check_evaluation_hash(name: str, expected: str | None = None) -> str:

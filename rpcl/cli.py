@@ -30,15 +30,15 @@ import argparse
 import json
 import os
 import sys
+import time
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from robots import RobotError, Task, load_task, robot_classes
+from rpcl.tables import robots_table
 
 PROG = "rpcl"
 
@@ -144,15 +144,6 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
     return rows, errors
 
 
-def _format_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True)).rstrip()]
-    lines.append("  ".join("-" * w for w in widths))
-    for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return "\n".join(lines)
-
-
 def cmd_robots(args: argparse.Namespace) -> int:
     """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
     if args.check is not None:
@@ -165,22 +156,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
         else:
             _write_text(_check_output_file(args.json, "--json"), text)
     else:
-        table = [
-            [
-                r["task"],
-                r["gym_id"],
-                _short_list(r["observation"]),
-                r["action"],
-                f"{r['control_period_s']:g} s",
-                str(r["time_limit"]),
-                f"{r['score']} ({'higher' if r['higher_is_better'] else 'lower'} is better)",
-                ", ".join(r["demonstrators"]) or "-",
-            ]
-            for r in rows
-        ]
-        headers = ["task", "gym id", "observation", "action", "period", "limit", "score"]
-        headers.append("demonstrators")
-        print(_format_table(headers, table))
+        print(robots_table(rows))
     for err in errors:
         print(f"{PROG} robots: {err}", file=sys.stderr)
     return 2 if errors else 0
@@ -201,13 +177,6 @@ def cmd_robots_check(name: str) -> int:
         f"{len(cls.actions)} action variant(s) stepped: {', '.join(cls.actions)})"
     )
     return 0
-
-
-def _short_list(names: Sequence[str], width: int = 40) -> str:
-    text = ", ".join(names)
-    if len(text) <= width:
-        return text
-    return f"{len(names)}: {', '.join(names[:2])}, …"
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -279,16 +248,30 @@ def resolve_policy(spec: str, task: Task, pairs: Sequence[str] | None) -> tuple[
 
 # -- rpcl eval ----------------------------------------------------------------------------
 def cmd_eval(args: argparse.Namespace) -> int:
-    """``rpcl eval``: the policy on the first N states of the robot's fixed evaluation set."""
-    from rpcl.evaluation import evaluate
+    """``rpcl eval``: the policy on the first N states of the robot's fixed evaluation set.
 
+    Progress on stderr once the work runs a few seconds (:mod:`rpcl.progress`); the printed
+    wall time covers all of it: loading, the evaluation and the videos.
+    """
+    from rpcl.evaluation import evaluate
+    from rpcl.progress import Progress
+    from rpcl.tables import evaluation_summary
+
+    start = time.perf_counter()
     task = load_task(args.robot)
     out = _check_output_file(args.json, "--json") if args.json else None
     n = args.episodes
     task.evaluation_states(n)  # validates n against the set's size before any work
     renderer = _video_renderer(task, args.video) if args.video else None
     policy, name, used = resolve_policy(args.policy, task, args.set)
-    result = evaluate(task, policy, n, policy_name=name, record=renderer is not None)
+    with Progress(f"eval {name} on {task.task_id}", task.time_limit) as progress:
+
+        def on_step(steps: int, ended: int) -> None:
+            progress.update(steps, note=f"{ended}/{n} episodes ended")
+
+        result = evaluate(
+            task, policy, n, policy_name=name, record=renderer is not None, on_step=on_step
+        )
     result.extra.update(
         {
             "policy_params": used,
@@ -296,73 +279,31 @@ def cmd_eval(args: argparse.Namespace) -> int:
             "rpcl_bench_version": _version(),
         }
     )
-    s = result.summary()
-    unit = task.score_name
-    better = "higher" if task.higher_is_better else "lower"
-    lines = [
-        f"robot           {task.task_id} ({task.gym_id})",
-        f"policy          {name}",
-        f"episodes        {s['n_episodes']} of the fixed set, hash {s['initial_states']}",
-        f"score           {s['score_mean']:.2f} ± {s['score_std']:.2f}  ({unit}, {better} "
-        "is better)",
-        f"median          {s['score_median']:.2f}",
-        f"min / max       {np.min(result.scores):.2f} / {np.max(result.scores):.2f}",
-        f"success rate    {100 * s['success_rate']:.1f} %",
-        f"wall time       {s['wall_time_s']:.2f} s  ({s['env_steps']} env steps)",
-    ]
-    print("\n".join(lines))
+    paths: list[Path] = []
+    video_s = 0.0
+    if renderer is not None:
+        from rpcl.video import write_videos
+
+        video_start = time.perf_counter()
+        paths = write_videos(task, renderer, result.trajectories or [], Path(args.video), name)
+        video_s = time.perf_counter() - video_start
+    print(evaluation_summary(task, name, result, time.perf_counter() - start, video_s))
     if out is not None:
         result.write_json(out)
         print(f"wrote           {out}")
-    if renderer is not None:
-        paths = write_videos(renderer, result.trajectories or [], Path(args.video), name)
+    if paths:
         print(f"videos          {len(paths)} MP4 in {args.video} ({paths[0].name} ...)")
     return 0
 
 
 def _video_renderer(task: Task, directory: str) -> Any:
-    """Check ``--video DIR`` before any work: a writable directory and a GL backend."""
-    import tempfile
+    """``--video DIR`` checked before any work (:func:`rpcl.video.video_renderer`)."""
+    from rpcl.video import VideoUnavailableError, video_renderer
 
-    from rpcl.envs import StateRenderer
-
-    path = Path(directory)
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".rpcl-video-check"):
-            pass
-    except OSError as exc:
-        reason = exc.strerror or exc
-        raise ValueError(f"--video {directory}: cannot write there ({reason})") from None
-    try:
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError:
-        raise CommandUnavailableError(
-            "--video needs imageio and imageio-ffmpeg (pip install imageio imageio-ffmpeg)"
-        ) from None
-    return StateRenderer(task)  # no GL backend, or no MJCF: RobotError, exit code 2
-
-
-def write_videos(renderer: Any, trajectories: Sequence[np.ndarray], directory: Path,
-                 policy: str) -> list[Path]:  # fmt: skip
-    """One MP4 per episode (``<task>-<policy>-<index>.mp4``), every control step a frame,
-    at the task's control rate."""
-    import imageio.v2 as imageio
-
-    task = renderer.task
-    fps = 1.0 / task.control_period
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(policy).name)
-    paths = []
-    for i, states in enumerate(trajectories):
-        path = directory / f"{task.task_id}-{safe}-{i:04d}.mp4"
-        with imageio.get_writer(
-            path, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
-        ) as writer:
-            for state in states:
-                writer.append_data(renderer.frame(state))
-        paths.append(path)
-    renderer.close()
-    return paths
+        return video_renderer(task, directory)  # no GL backend, no renderer: exit code 2
+    except VideoUnavailableError as exc:
+        raise CommandUnavailableError(str(exc)) from None
 
 
 def _version() -> str | None:

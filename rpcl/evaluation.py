@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -90,6 +91,7 @@ def rollout(
     record: bool = False,
     record_actions: bool = False,
     max_steps: int | None = None,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> EvaluationResult:
     """Run ``policy`` from each of ``initial_states`` until each episode ends.
 
@@ -106,6 +108,9 @@ def rollout(
         Keep each episode's state sequence and environment rewards (and action sequence).
     max_steps
         Override of ``task.time_limit``.
+    on_step
+        Called after every control step as ``on_step(steps, ended)``: the steps taken so far
+        (of at most the horizon) and the episodes ended (e.g. :class:`rpcl.progress.Progress`).
     """
     states = task.check_states(initial_states)
     B = len(states)
@@ -123,7 +128,7 @@ def rollout(
     reward_history: list[np.ndarray] = []
     act_history: list[np.ndarray] | None = [] if record_actions else None
     null = task.null_action(B)
-    for _ in range(horizon):
+    for t in range(horizon):
         action = task.check_action(policy.act(task.observe(state), state), B)
         action = np.where(alive.reshape(-1, *[1] * (action.ndim - 1)), action, null)
         frozen = state  # rows already ended are held at their final state
@@ -142,6 +147,8 @@ def rollout(
         if record_actions:
             act_history.append(action)
         alive &= ~(result.failed | result.reached)
+        if on_step is not None:
+            on_step(t + 1, B - int(alive.sum()))
         if not alive.any():
             break
     scores += task.terminal_score(state, reached)
@@ -180,8 +187,15 @@ def evaluate(
     *,
     policy_name: str = "policy",
     record: bool = False,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> EvaluationResult:
-    """Evaluate ``policy`` on the first ``n_episodes`` states of the task's fixed set."""
+    """Evaluate ``policy`` on the first ``n_episodes`` states of the task's fixed set
+    (``on_step``: see :func:`rollout`)."""
     return rollout(
-        task, policy, task.evaluation_states(n_episodes), policy_name=policy_name, record=record
+        task,
+        policy,
+        task.evaluation_states(n_episodes),
+        policy_name=policy_name,
+        record=record,
+        on_step=on_step,
     )

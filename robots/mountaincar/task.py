@@ -18,6 +18,7 @@ from gymnasium.envs.classic_control.continuous_mountain_car import Continuous_Mo
 from gymnasium.envs.classic_control.mountain_car import MountainCarEnv
 
 from robots.base import ActionSpec, RobotError, Simulator, StepResult, Task
+from robots.mountaincar.render import MountainCarRenderer
 
 
 class GymnasiumMountainCars(Simulator):
@@ -230,6 +231,10 @@ class MountainCar(Task):
         if np.any(np.abs(arr[:, 1]) > self.max_speed):
             raise RobotError(f"mountaincar: |velocity| must be <= {self.max_speed}")
         return arr
+
+    def state_renderer(self, height: int, width: int) -> MountainCarRenderer:
+        """gymnasium's picture of the car on its hill (:mod:`robots.mountaincar.render`)."""
+        return MountainCarRenderer(self.env_class, height, width)
 
     def make_simulator(self, batch_size: int) -> MountainCarBatch:
         return MountainCarBatch(not self.action_spec.discrete, batch_size)

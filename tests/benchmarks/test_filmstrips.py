@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from rpcl import envs
+from rpcl import rendering
 
-NO_GL = envs.rendering_problem()
+NO_GL = rendering.rendering_problem()
 
 
 @pytest.mark.skipif(NO_GL is not None, reason=f"no GL backend here: {NO_GL}")
