@@ -26,6 +26,7 @@ from robots.base import (
     EVALUATION_SIZE,
     ActionSpec,
     RobotError,
+    RobotWarning,
     Simulator,
     StepResult,
     Task,
@@ -41,12 +42,14 @@ __all__ = [
     "EVALUATION_SIZE",
     "ActionSpec",
     "RobotError",
+    "RobotWarning",
     "Simulator",
     "StepResult",
     "Task",
     "check_robot",
     "is_absorbing",
     "load_task",
+    "model_problems",
     "robot_classes",
     "robot_problems",
     "split_task_id",
@@ -121,16 +124,29 @@ def _scan() -> tuple[dict[str, type[Task]], dict[str, list[str]]]:
     return dict(sorted(found.items())), problems
 
 
-def robot_classes() -> dict[str, type[Task]]:
+def robot_classes(warn: bool = True) -> dict[str, type[Task]]:
     """Every registered robot that loads and passes the plug-in checks: name -> Task subclass,
-    from all installed distributions. A broken or clashing entry point warns (the message
-    names the robot, its file and the fix) and is left out, so that one bad plug-in does not
-    hide the others."""
+    from all installed distributions. A broken or clashing entry point is left out, so that
+    one bad plug-in does not hide the others, with a :class:`RobotWarning` per problem
+    (unless ``warn`` is false; :func:`robot_problems` lists them)."""
     found, problems = _scan()
+    if warn:
+        _warn(problems)
+    return found
+
+
+# Python's "default" warning action shows a message once per registry: once per process.
+_WARNED: dict = {}
+
+
+def _warn(problems: dict[str, list[str]]) -> None:
+    """One :class:`RobotWarning` per problem, on one line (no source line: the message
+    names the plug-in's file), once per process."""
     for messages in problems.values():
         for message in messages:
-            warnings.warn(message, stacklevel=2)
-    return found
+            warnings.warn_explicit(
+                message, RobotWarning, "rpcl.robots", 0, module="robots", registry=_WARNED
+            )
 
 
 def split_task_id(task_id: str) -> tuple[str, str | None]:
@@ -141,9 +157,7 @@ def split_task_id(task_id: str) -> tuple[str, str | None]:
     :func:`is_absorbing`.
     """
     classes, problems = _scan()
-    for messages in problems.values():
-        for message in messages:
-            warnings.warn(message, stacklevel=2)
+    _warn(problems)
     return _split(task_id, classes, problems)
 
 
@@ -189,13 +203,13 @@ def load_task(task_id: str, **kwargs) -> Task:
     check it against its model (observation size, its variant's ``step`` on valid actions;
     :func:`robots.checks.check_task`). A robot the plug-in checks left out raises their
     messages."""
-    from robots.checks import check_model_file, check_task, raise_problems
+    from robots.checks import check_task, raise_problems
 
     classes, problems = _scan()
     name, variant = _split(task_id, classes, problems)
     model_path = getattr(classes[name], "model_path", None)
     if "model_path" not in kwargs and model_path is not None and not Path(model_path).is_file():
-        raise_problems(check_model_file(classes[name], None))
+        raise_problems(model_problems(name))
     task = classes[name](variant, **kwargs)
     raise_problems(check_task(task, batch_size=1, variants=(task.variant,)))
     if is_absorbing(task_id):
@@ -206,25 +220,41 @@ def load_task(task_id: str, **kwargs) -> Task:
     return task
 
 
+def model_problems(name: str) -> list[str]:
+    """Problems of registered robot ``name``'s model file: missing (a typo in
+    ``model_path``, or left out of the installed package) or not shipped by its
+    distribution (:func:`robots.checks.check_model_file`). Empty: the file is fine."""
+    from robots.checks import check_model_file
+
+    return check_model_file(_scan()[0][name], _entry_point(name))
+
+
+def _entry_point(name: str) -> EntryPoint | None:
+    """The entry point robot ``name`` was loaded from (this project's in a clash)."""
+    eps = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
+    own = [ep for ep in eps if _dist_name(ep) == OWN_DISTRIBUTION]
+    return (own or eps or [None])[0]
+
+
 def check_robot(name: str) -> list[str]:
     """Every plug-in check on robot ``name`` (``rpcl robots --check NAME``): the entry point,
     clashes, the model file in the installed distribution, and every variant built and stepped
     on a batch of two. Returns one message per problem (empty: the robot is fine)."""
-    from robots.checks import check_model_file, check_task
+    from robots.checks import check_action_effects, check_task
 
     problems = list(robot_problems().get(name, []))
-    classes = robot_classes()
+    classes = robot_classes(warn=False)
     if name not in classes:
         if not problems:
             raise RobotError(f"unknown robot {name!r}; registered robots: {', '.join(classes)}")
         return problems
     cls = classes[name]
-    eps = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name]
-    problems.extend(check_model_file(cls, eps[0] if eps else None))
+    problems.extend(model_problems(name))
     if problems:
         return problems
     try:
         task = cls()
     except Exception as exc:
         return [f"robot {name!r}: cannot be built: {exc}"]
-    return check_task(task, batch_size=2, variants=tuple(cls.actions))
+    problems = check_task(task, batch_size=2, variants=tuple(cls.actions))
+    return problems or check_action_effects(task, variants=tuple(cls.actions))

@@ -36,6 +36,11 @@ class RobotError(ValueError):
     """A robot, its model or an input to it is invalid. The message names the problem."""
 
 
+class RobotWarning(UserWarning):
+    """A registered robot is left out (the loader's plug-in checks failed); the message
+    names the robot, the file to change and the fix. Given once per process, on one line."""
+
+
 @dataclass(frozen=True)
 class ActionSpec:
     """One action space of a task.
@@ -131,6 +136,9 @@ class Task(ABC):
     # learners may use them to put network inputs on a common scale (None: 0 and 1).
     observation_center: ClassVar[tuple[float, ...] | None] = None
     observation_scale: ClassVar[tuple[float, ...] | None] = None
+    # ``(low, high)`` of each observation feature where the task has bounds: the gymnasium
+    # observation space's (None: Box(-inf, inf), which gymnasium's check_env warns about).
+    observation_bounds: ClassVar[tuple[tuple[float, ...], tuple[float, ...]] | None] = None
     # The termination-free version (task id ``<task>-absorbing``): a fixed horizon of
     # ``time_limit`` steps in which a terminal event (failure, goal) makes the state
     # absorbing until the horizon. It keeps whatever reward that state earns, so under a

@@ -171,6 +171,15 @@ def check_task(
                 f"{where}: {attr} has {len(value)} entries, observation_names {n_obs}; "
                 "give one per observed feature"
             )
+    bounds = getattr(task, "observation_bounds", None)
+    if bounds is not None:
+        low, high = (np.asarray(b, dtype=float) for b in bounds)
+        if low.shape != (n_obs,) or high.shape != (n_obs,) or not np.all(low < high):
+            problems.append(
+                f"{where}: observation_bounds must be (low, high) with {n_obs} entries each "
+                f"and low < high, got shapes {low.shape} and {high.shape}; give one bound "
+                "per observed feature"
+            )
     model = getattr(task, "model", None)
     nu = getattr(model, "nu", None)
     for variant in cls.actions if variants is None else variants:
@@ -191,6 +200,9 @@ def _check_variant_steps(
     else:
         low, high = np.asarray(spec.low, dtype=float), np.asarray(spec.high, dtype=float)
         batches = [np.tile(low, (batch_size, 1)), np.tile(high, (batch_size, 1))]
+    problem = _check_control_width(t, variant, batches[0], batch_size, nu, where)
+    if problem:
+        return [problem]
     sim = t.make_simulator(batch_size)
     sim.set_state(t.sample_initial_states(np.random.default_rng(1), batch_size))
     for action in batches:
@@ -199,16 +211,16 @@ def _check_variant_steps(
             result = t.step(sim, act)
             shapes = {k: np.shape(getattr(result, k)) for k in ("reward", "score", "failed")}
         except Exception as exc:
-            hint = ""
             if nu is not None and not spec.discrete and spec.shape[0] != nu:
-                hint = (
-                    f"; its ActionSpec {variant!r} has {spec.shape[0]} components and the "
-                    f"model has {nu} actuator(s): give one action component per actuator, or "
-                    "map actions to controls in step()/control()"
-                )
+                return [
+                    f"{where}: variant {variant!r}: step() fails on valid actions of shape "
+                    f"{np.shape(action)}: its ActionSpec {variant!r} has {spec.shape[0]} "
+                    f"components and the model has {nu} actuator(s): give one action "
+                    "component per actuator, or map actions to controls in step()/control()"
+                ]
             return [
                 f"{where}: variant {variant!r}: step() fails on valid actions of shape "
-                f"{np.shape(action)}: {type(exc).__name__}: {exc}{hint}"
+                f"{np.shape(action)}: {type(exc).__name__}: {exc}"
             ]
         bad = [k for k, s in shapes.items() if s != (batch_size,)]
         if bad:
@@ -217,6 +229,81 @@ def _check_variant_steps(
                 f"{[shapes[k] for k in bad]}, expected ({batch_size},) each"
             ]
     return []
+
+
+def _check_control_width(
+    task: Task, variant: str, action: np.ndarray, batch_size: int, nu: int | None, where: str
+) -> str | None:
+    """A task's ``control(action)`` (where it has one) gives one control per actuator."""
+    control = getattr(task, "control", None)
+    if nu is None or not callable(control):
+        return None
+    try:
+        ctrl = np.asarray(control(task.check_action(action, batch_size)))
+    except Exception as exc:
+        return f"{where}: variant {variant!r}: control() fails on valid actions: {exc}"
+    if ctrl.shape != (batch_size, nu):
+        return (
+            f"{where}: variant {variant!r}: control() returns shape {ctrl.shape} for "
+            f"{batch_size} actions of ActionSpec {variant!r}, but the model has {nu} "
+            f"actuator(s) (expected ({batch_size}, {nu})): return one column per actuator, "
+            "or fix the ActionSpec or the MJCF's <actuator>"
+        )
+    return None
+
+
+def check_action_effects(
+    task: Task, batch_size: int = 2, variants: tuple[str, ...] | None = None
+) -> list[str]:
+    """Every action makes a difference: for each variant, one control period from the same
+    states under different actions must end in different states (each discrete action
+    against the first; each continuous component at its upper bound against the middle of
+    the box). A model without the actuator a component should drive, or a ``step()`` that
+    never applies the action, fails here.
+    """
+    cls = type(task)
+    where = f"robot {task.name!r} ({_class_file(cls)})"
+    nu = getattr(getattr(task, "model", None), "nu", None)
+    problems = []
+    for variant in cls.actions if variants is None else variants:
+        t = task if task.variant == variant else type(task)(variant)
+        spec = t.action_spec
+        if spec.discrete:
+            base = np.zeros(batch_size, dtype=np.int64)
+            others = {f"action {a}": np.full(batch_size, a) for a in range(1, spec.n)}
+        else:
+            low, high = np.asarray(spec.low, dtype=float), np.asarray(spec.high, dtype=float)
+            base = np.tile((low + high) / 2, (batch_size, 1))
+            others = {}
+            for i in range(len(low)):
+                action = base.copy()
+                action[:, i] = high[i]
+                others[f"action component {i}"] = action
+        states = t.sample_initial_states(np.random.default_rng(2), batch_size)
+        sim = t.make_simulator(batch_size)
+
+        reference = _state_after(t, sim, states, base)
+        dead = [
+            what
+            for what, action in others.items()
+            if np.array_equal(_state_after(t, sim, states, action), reference)
+        ]
+        if dead:
+            model = f"; the model has {nu} actuator(s)" if nu is not None else ""
+            problems.append(
+                f"{where}: variant {variant!r}: {', '.join(dead)} changes nothing: one control "
+                f"period from the same states ends in the same state{model}; apply every "
+                "action component in step() (sim.advance with one control per actuator), or "
+                "add the <actuator> it should drive to the MJCF"
+            )
+    return problems
+
+
+def _state_after(task: Task, sim: Any, states: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """The state one control period after ``states`` under ``action``."""
+    sim.set_state(states)
+    task.step(sim, task.check_action(action, len(states)))
+    return sim.get_state()
 
 
 def check_model_file(task_cls: type[Task], ep: EntryPoint | None) -> list[str]:
@@ -233,14 +320,22 @@ def check_model_file(task_cls: type[Task], ep: EntryPoint | None) -> list[str]:
     where = f"robot {task_cls.name!r} ({_class_file(task_cls)})"
     pattern = f"*{path.suffix}" if path.suffix else path.name
     fix = f'ship it: in pyproject.toml, [tool.setuptools.package-data] "*" = ["{pattern}"]'
-    if not path.is_file():
-        return [f"{where}: model file {path} is missing from the installed package; {fix}"]
     module_file = Path(_class_file(task_cls)).resolve()
-    if module_file.parent not in path.resolve().parents:
-        return []  # another package's file (the walker's is dm-control's): not ours to ship
     dist = getattr(ep, "dist", None) if ep is not None else None
     files = list(dist.files or ()) if dist is not None else []
     installed = {Path(str(dist.locate_file(f))).resolve() for f in files} if dist else set()
+    if not path.is_file():
+        beside = sorted(p.name for p in path.parent.glob(pattern)) if path.parent.is_dir() else []
+        if module_file in installed and not beside:
+            # A regular install without any such file: the wheel left it out.
+            return [f"{where}: model file {path} is missing from the installed package; {fix}"]
+        there = f" (that folder has {', '.join(beside)})" if beside else ""
+        return [
+            f"{where}: model_path {path} does not exist{there}; fix {task_cls.__name__}."
+            f"model_path in {module_file.name}, or put the model file there"
+        ]
+    if module_file.parent not in path.resolve().parents:
+        return []  # another package's file (the walker's is dm-control's): not ours to ship
     if module_file in installed:  # a regular install: its RECORD says what it shipped
         if path.resolve() not in installed:
             return [

@@ -29,7 +29,12 @@ def load_spec(path: str | Path) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # MuJoCo raises ValueError with the parser's message
-        raise RobotError(f"malformed MJCF {path}: {exc}") from exc
+        raise RobotError(f"malformed MJCF {path}: {one_line(exc)}") from exc
+
+
+def one_line(exc: BaseException) -> str:
+    """MuJoCo's message of an error, on one line (its XML errors span several)."""
+    return " ".join(str(exc).split())
 
 
 def load_scene(scene: Path, model: str | Path, include_name: str = "model.xml") -> mujoco.MjSpec:
@@ -50,14 +55,16 @@ def load_scene(scene: Path, model: str | Path, include_name: str = "model.xml") 
             Path(scene).read_text(), include={include_name: model.read_bytes()}
         )
     except Exception as exc:  # MuJoCo raises ValueError with the parser's message
-        raise RobotError(f"malformed MJCF {model} (in {Path(scene).name}): {exc}") from exc
+        raise RobotError(
+            f"malformed MJCF {model} (in {Path(scene).name}): {one_line(exc)}"
+        ) from exc
 
 
 def compile_spec(spec: mujoco.MjSpec, origin: str) -> mujoco.MjModel:
     try:
         return spec.compile()
     except Exception as exc:
-        raise RobotError(f"MJCF {origin} does not compile: {exc}") from exc
+        raise RobotError(f"MJCF {origin} does not compile: {one_line(exc)}") from exc
 
 
 def replicate(spec: mujoco.MjSpec, copies: int, spacing: tuple[float, float, float]) -> Any:
@@ -242,8 +249,25 @@ class MujocoSimulator(Simulator):
             self.qpos[rows] = state[rows, : self.nq] + self.offset[rows]
             self.qvel[rows] = state[rows, self.nq :]
 
-    def advance(self, ctrl: np.ndarray, nstep: int) -> None:
-        """Hold ``ctrl`` (shape ``(B, nu)``) for ``nstep`` physics steps."""
+    def advance(self, ctrl: np.ndarray | float, nstep: int) -> None:
+        """Hold ``ctrl`` for ``nstep`` physics steps: one control per copy and actuator,
+        shape ``(B, nu)`` (a number for one copy of a one-actuator robot).
+
+        Raises
+        ------
+        RobotError
+            ``ctrl`` has another shape. NumPy would broadcast it (a ``(B, 1)`` action into
+            two actuators, or into none), silently driving the robot with the wrong controls.
+        """
+        shape = np.shape(ctrl)
+        if shape != self.ctrl.shape and not (shape == () and self.ctrl.size == 1):
+            raise RobotError(
+                f"a control of shape {shape} for {self.batch_size} copies of a model with "
+                f"{self.nu} actuator(s): expected shape ({self.batch_size}, {self.nu}), one "
+                "column per actuator; map the action to one control per actuator in the "
+                "task's step() (its ActionSpec has one entry per action component), or add "
+                "the missing <actuator> to the MJCF"
+            )
         self.ctrl[:] = ctrl
         mujoco.mj_step(self.model, self.data, nstep)
 

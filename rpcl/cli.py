@@ -37,7 +37,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from robots import RobotError, Task, load_task, robot_classes
+from robots import RobotError, RobotWarning, Task, load_task, robot_classes
 from rpcl.tables import robots_table
 
 PROG = "rpcl"
@@ -111,25 +111,35 @@ def _exit_code(value: Any) -> int:
 
 # -- rpcl robots --------------------------------------------------------------------------
 def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
-    """One row per registered task (robot x action variant), and errors of broken robots."""
+    """One row per registered task (robot x action variant), and the problems of broken
+    robots: those the loader left out (:func:`robots.robot_problems`) and those found
+    building them, one message each."""
     from controllers import demonstrators_for
+    from robots import model_problems, robot_problems
     from robots.checks import check_task
 
-    rows, errors = [], []
-    for name, cls in robot_classes().items():
+    rows = []
+    errors = [m for messages in robot_problems().values() for m in messages]
+    for name, cls in robot_classes(warn=False).items():
+        problems = model_problems(name)
+        if problems:
+            errors.extend(problems)
+            continue
         versions = [False, True] if cls.supports_absorbing else [False]
         for variant, absorbing in ((v, a) for v in cls.actions for a in versions):
             try:
                 task = cls(variant)
                 problems = check_task(task, batch_size=1, variants=(variant,))
                 if problems:
-                    errors.extend(problems)
+                    errors.extend(p for p in problems if p not in errors)
                     continue
                 if absorbing:
                     task.make_absorbing()
                 row = task.describe()
             except Exception as exc:  # a broken robot must not hide the others
-                errors.append(f"robot {name!r} ({variant}): {exc}")
+                message = f"robot {name!r} ({variant}): {' '.join(str(exc).split())}"
+                if message not in errors:
+                    errors.append(message)
                 continue
             row["variant"] = variant
             row["description"] = task.description + (
@@ -148,7 +158,9 @@ def cmd_robots(args: argparse.Namespace) -> int:
     """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
     if args.check is not None:
         return cmd_robots_check(args.check)
-    rows, errors = robot_rows()
+    with warnings.catch_warnings():  # the problems are listed below, once each
+        warnings.simplefilter("ignore", RobotWarning)
+        rows, errors = robot_rows()
     if args.json is not None:
         text = json.dumps(rows, indent=1)
         if args.json == "-":
@@ -171,10 +183,11 @@ def cmd_robots_check(name: str) -> int:
         print(f"{PROG} robots --check: {problem}", file=sys.stderr)
     if problems:
         return 2
-    cls = robot_classes()[name]
+    cls = robot_classes(warn=False)[name]
     print(
         f"robot {name!r}: ok (entry point, attributes, model file, observation size, and "
-        f"{len(cls.actions)} action variant(s) stepped: {', '.join(cls.actions)})"
+        f"{len(cls.actions)} action variant(s) stepped, each action component against the "
+        f"model's actuators: {', '.join(cls.actions)})"
     )
     return 0
 
@@ -379,7 +392,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub_kw = {"epilog": EXIT_CODES, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
     p = sub.add_parser(
-        "robots", **sub_kw, help="list registered robots, their tasks and demonstrators"
+        "robots",
+        **sub_kw,
+        help="list registered robots, their tasks and demonstrators",
+        description="List every registered robot's tasks and demonstrators. A broken robot "
+        "(one the plug-in checks leave out, or one that fails when built) is named on stderr, "
+        "one line per problem with its fix, and makes the exit status 2; the healthy robots "
+        "are listed all the same.",
     )
     p.add_argument(
         "--json",

@@ -19,12 +19,21 @@ where no GL backend does, so gymnasium's ``check_env`` with its defaults passes 
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from robots import ABSORBING_SUFFIX, RobotError, Task, load_task, robot_classes
+from robots import (
+    ABSORBING_SUFFIX,
+    RobotError,
+    RobotWarning,
+    Task,
+    load_task,
+    robot_classes,
+    robot_problems,
+)
 from rpcl.rendering import (
     RenderingUnavailableError,
     StateRenderer,
@@ -33,6 +42,8 @@ from rpcl.rendering import (
     make_renderer,
     render_modes,
 )
+
+_WARNED: dict = {}  # the registry of the left-out warning: once per process
 
 
 class RobotEnv(gym.Env):
@@ -87,7 +98,10 @@ class RobotEnv(gym.Env):
                 np.array(spec.low, dtype=np.float32), np.array(spec.high, dtype=np.float32)
             )
         n = self.task.observation_dim
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
+        low, high = self.task.observation_bounds or ((-np.inf,) * n, (np.inf,) * n)
+        self.observation_space = gym.spaces.Box(
+            np.array(low, dtype=np.float64), np.array(high, dtype=np.float64), dtype=np.float64
+        )
         self.sim = self.task.make_simulator(1)
         self.steps = 0
         self.absorbed = False
@@ -157,9 +171,24 @@ class RobotEnv(gym.Env):
 
 def register_envs() -> list[str]:
     """Register ``rpcl/<Robot>[-variant][-absorbing]-v0`` for every robot, variant and
-    termination-free version; return the ids."""
+    termination-free version; return the ids.
+
+    A robot the plug-in checks leave out is not registered; one :class:`robots.RobotWarning`
+    line (once per process) names such robots and where their problems are listed, so that
+    ``import rpcl`` neither fails nor repeats each problem."""
+    left_out = sorted(robot_problems())
+    if left_out:
+        warnings.warn_explicit(
+            f"{len(left_out)} registered robot(s) left out: {', '.join(left_out)}; "
+            "`rpcl robots` names each problem and its fix",
+            RobotWarning,
+            "rpcl.robots",
+            0,
+            module="rpcl.envs",
+            registry=_WARNED,
+        )
     ids = []
-    for name, cls in robot_classes().items():
+    for name, cls in robot_classes(warn=False).items():
         for variant in cls.actions:
             suffix = "" if variant == next(iter(cls.actions)) else f"-{variant}"
             versions = [suffix, suffix + ABSORBING_SUFFIX] if cls.supports_absorbing else [suffix]

@@ -15,9 +15,18 @@ import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from robots import RobotError, check_robot, load_task, robot_classes, robot_problems, testing
+from robots import (
+    RobotError,
+    RobotWarning,
+    check_robot,
+    load_task,
+    robot_classes,
+    robot_problems,
+    testing,
+)
 from tests.helpers import PLUGIN_ROBOT, REPO_ROOT
 
 PACKAGE = "rpcl_double_pendulum"
@@ -37,6 +46,7 @@ def plugin(tmp_path: Path) -> Iterator[Callable[..., Path]]:
         dist: str | None = None,
         package_data: bool = True,
         pyproject: bool = True,
+        xml: Callable[[str], str] = lambda src: src,
     ) -> Path:
         nonlocal count
         count += 1
@@ -44,6 +54,8 @@ def plugin(tmp_path: Path) -> Iterator[Callable[..., Path]]:
         shutil.copytree(PLUGIN_ROBOT / PACKAGE, root / package)
         task = root / package / "task.py"
         task.write_text(edit(task.read_text()))
+        model = root / package / "model.xml"
+        model.write_text(xml(model.read_text()))
         if pyproject:
             data = '[tool.setuptools.package-data]\n"*" = ["*.xml"]\n' if package_data else ""
             (root / "pyproject.toml").write_text(
@@ -82,17 +94,17 @@ def test_missing_env_name_breaks_neither_import_nor_other_robots(plugin, run_cli
     plugin(
         "dp_noenv", edit=lambda s: renamed("dp-noenv", "X")(s).replace('    env_name = "X"\n', "")
     )
-    with pytest.warns(UserWarning, match="env_name"):
+    with pytest.warns(RobotWarning, match="env_name"):
         classes = robot_classes()
     assert BUILT_IN <= set(classes) and "dp-noenv" not in classes
     [message] = robot_problems()["dp-noenv"]
     assert one_line(message)
     assert "robot 'dp-noenv'" in message and "task.py" in message
     assert "does not set 'env_name'" in message and 'env_name = "Acrobot"' in message
-    # import rpcl in a fresh interpreter with the plugin still registered: no error
     import rpcl.envs
 
-    with pytest.warns(UserWarning, match="env_name"):
+    # registering the environments names the left-out robot in one line, not each problem
+    with pytest.warns(RobotWarning, match=r"left out: dp-noenv; `rpcl robots` names"):
         assert "rpcl/CartPole-v0" in rpcl.envs.register_envs()
     rc, _, err = run_cli("robots", "--check", "dp-noenv")
     assert rc == 2 and "env_name" in err
@@ -100,6 +112,23 @@ def test_missing_env_name_breaks_neither_import_nor_other_robots(plugin, run_cli
     assert rc == 0, err
     rc, _, err = run_cli("eval", "dp-noenv", "--policy", "lqr", "--episodes", "2")
     assert rc == 2 and "does not set 'env_name'" in err
+
+
+def test_rpcl_robots_exits_2_for_a_robot_broken_at_load_and_lists_the_others(
+    plugin, run_cli
+) -> None:
+    """A problem found loading a robot (here: no env_name) exits 2, as one found building it
+    does, and is said once, on one line; the healthy robots are listed all the same."""
+    plugin(
+        "dp_noenv", edit=lambda s: renamed("dp-noenv", "X")(s).replace('    env_name = "X"\n', "")
+    )
+    rc, out, err = run_cli("robots")
+    assert rc == 2
+    assert "rpcl/CartPole-v0" in out and "dp-noenv" not in out
+    lines = [line for line in err.splitlines() if "dp-noenv" in line]
+    assert len(lines) == 1 and "does not set 'env_name'" in lines[0], err
+    rc, out, _ = run_cli("robots", "--help")
+    assert rc == 0 and "exit status 2" in " ".join(out.split())
 
 
 def test_import_rpcl_survives_a_broken_plugin(plugin, tmp_path: Path) -> None:
@@ -112,6 +141,11 @@ def test_import_rpcl_survives_a_broken_plugin(plugin, tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr
     assert "cartpole" in done.stdout and "half-written plug-in" in done.stderr
+    # once each, one line each, without a source line of the harness
+    warned = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(warned) == 2, done.stderr
+    assert "left out: dp-broken" in warned[0] and "half-written plug-in" in warned[1]
+    assert all(line.startswith("rpcl.robots:0: RobotWarning: ") for line in warned)
 
 
 def test_name_differing_from_the_entry_point(plugin, run_cli) -> None:
@@ -206,3 +240,187 @@ def test_model_file_not_shipped_by_an_editable_install(plugin) -> None:
     [message] = check_robot("dp-edit")
     assert one_line(message) and "does not ship model.xml in a wheel" in message
     assert "package-data" in message
+
+
+NO_ACTUATORS = r"(?s)\s*<actuator>.*</actuator>"
+
+
+def one_motor(src: str) -> str:
+    """Edit: a one-dimensional action written into the model's controls as (B, 1)."""
+    return src.replace("low=(-1.0, -1.0), high=(1.0, 1.0)", "low=(-1.0,), high=(1.0,)").replace(
+        "action.reshape(-1, 2)", "action.reshape(-1, 1)"
+    )
+
+
+def test_a_model_without_actuators_fails_every_check(plugin, run_cli, tmp_path: Path) -> None:
+    """No <actuator> and no required_actuators: the action could move nothing."""
+    import re
+
+    plugin(
+        "dp_noact",
+        edit=lambda s: one_motor(renamed("dp-noact", "DpNoact")(s)).replace(
+            'required_actuators = ("shoulder_motor", "elbow_motor")', "required_actuators = ()"
+        ),
+        xml=lambda x: re.sub(NO_ACTUATORS, "", x),
+    )
+    rc, _, err = run_cli("robots", "--check", "dp-noact")
+    message = err.strip().removeprefix("rpcl robots --check: ")
+    assert rc == 2 and one_line(message), err
+    assert "has 1 components and the model has 0 actuator(s)" in message
+    with pytest.raises(AssertionError, match="0 actuator"):
+        testing.check_robot_passes("dp-noact", tmp_path, gym=False)
+    with pytest.raises(RobotError, match="0 actuator"):
+        load_task("dp-noact")  # nor does the gymnasium environment run with the action ignored
+
+
+def test_two_motors_and_a_one_dimensional_action_are_refused(plugin, run_cli) -> None:
+    """NumPy would broadcast the (B, 1) action into both motors; the simulator refuses it."""
+    from robots.mujoco_task import MujocoSimulator
+
+    plugin("dp_one", edit=lambda s: one_motor(renamed("dp-one", "DpOne")(s)))
+    rc, _, err = run_cli("robots", "--check", "dp-one")
+    message = err.strip().removeprefix("rpcl robots --check: ")
+    assert rc == 2 and one_line(message)
+    assert "has 1 components and the model has 2 actuator(s)" in message
+    assert "give one action component per actuator" in message
+    cls = robot_classes()["dp-one"]
+    model = cls.__mro__[1].__new__(cls)  # the model alone, without the task's checks
+    model.model_path = cls.model_path
+    sim = MujocoSimulator(model._load_and_validate(), model._load_and_validate(), 1)
+    with pytest.raises(RobotError, match=r"shape \(1, 1\) .* 2 actuator\(s\): expected shape"):
+        sim.advance(np.ones((1, 1)), 1)
+    sim.advance(np.ones((1, 2)), 1)  # one control per actuator is what it takes
+
+
+def test_a_control_method_of_the_wrong_width_is_named(plugin) -> None:
+    """A task that maps actions through control() is checked on control()'s output."""
+
+    def edit(src: str) -> str:
+        src = renamed("dp-ctrl", "DpCtrl")(src)
+        return src.replace(
+            "    def step(self, sim",
+            "    def control(self, action):\n"
+            "        return action.reshape(-1, 2)[:, :1]\n\n"
+            "    def step(self, sim",
+        ).replace(
+            "sim.advance(action.reshape(-1, 2),", "sim.advance(self.control(action).repeat(2, 1),"
+        )
+
+    plugin("dp_ctrl", edit=edit)
+    [message] = check_robot("dp-ctrl")
+    assert one_line(message)
+    assert "control() returns shape (2, 1)" in message and "2 actuator(s)" in message
+
+
+def test_an_action_that_changes_nothing_is_named(plugin, tmp_path: Path) -> None:
+    """A step() that drops one action component moves the robot all the same: only the
+    effect of each component shows the mistake."""
+    plugin(
+        "dp_dead",
+        edit=lambda s: renamed("dp-dead", "DpDead")(s).replace(
+            "sim.advance(action.reshape(-1, 2),",
+            "sim.advance(action.reshape(-1, 2) * [1.0, 0.0],",
+        ),
+    )
+    [message] = check_robot("dp-dead")
+    assert one_line(message) and "action component 1 changes nothing" in message
+    with pytest.raises(AssertionError, match="action component 1 changes nothing"):
+        testing.check_robot_passes("dp-dead", tmp_path, gym=False)
+
+
+def test_a_typo_in_model_path_names_model_path(plugin, run_cli) -> None:
+    """Not "ship it in package-data": the file is there, model_path names another."""
+    import gymnasium as gym
+
+    import rpcl.envs
+
+    plugin(
+        "dp_typo",
+        edit=lambda s: renamed("dp-typo", "DpTypo")(s).replace(
+            'with_name("model.xml")', 'with_name("modle.xml")'
+        ),
+    )
+    expected = "modle.xml does not exist (that folder has model.xml); fix DoublePendulum.model_path"
+    [message] = check_robot("dp-typo")
+    assert one_line(message) and expected in message and "package-data" not in message
+    with pytest.raises(RobotError, match=r"does not exist \(that folder has model.xml\)"):
+        load_task("dp-typo")
+    rpcl.envs.register_envs()
+    with pytest.raises(RobotError, match=r"fix DoublePendulum\.model_path in task\.py"):
+        gym.make("rpcl/DpTypo-v0")
+    for argv in (("robots", "--check", "dp-typo"), ("eval", "dp-typo", "--policy", "lqr")):
+        rc, _, err = run_cli(*argv)
+        assert rc == 2 and expected in err and "package-data" not in err, argv
+    rc, _, err = run_cli("robots")
+    lines = [line for line in err.splitlines() if "dp-typo" in line]
+    assert rc == 2 and len(lines) == 1 and expected in lines[0], err
+
+
+def test_mujocos_multi_line_xml_errors_come_on_one_line(plugin, run_cli) -> None:
+    plugin(
+        "dp_xml",
+        edit=renamed("dp-xml", "DpXml"),
+        xml=lambda x: x.replace('<joint name="elbow"', '<joint name="elbow" range="1 2 3"'),
+    )
+    rc, _, err = run_cli("robots")
+    lines = [line for line in err.splitlines() if "dp-xml" in line]
+    assert rc == 2 and len(lines) == 1, err
+    assert "model.xml" in lines[0]
+    with pytest.raises(RobotError) as exc:
+        load_task("dp-xml")
+    assert one_line(str(exc.value))
+
+
+def test_headless_gymnasium_check_env_with_its_defaults(plugin, monkeypatch) -> None:
+    """gymnasium's check_env, render check included, passes without a display: the
+    environment lists 'human' only where a display exists."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import rpcl.envs
+    from rpcl.rendering import rendering_available
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    plugin("dp_gym", edit=renamed("dp-gym", "DpGym"))
+    testing.check_gym_env("dp-gym")
+    rpcl.envs.register_envs()
+    env = gym.make("rpcl/DpGym-v0").unwrapped
+    assert "human" not in env.metadata["render_modes"]
+    check_env(env)
+    monkeypatch.setenv("DISPLAY", ":0")
+    modes = gym.make("rpcl/DpGym-v0").unwrapped.metadata["render_modes"]
+    assert modes == (["rgb_array", "human"] if rendering_available() else [])
+
+
+def test_observation_bounds_bound_the_gymnasium_space(plugin) -> None:
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import rpcl.envs
+
+    bounds = "observation_bounds = ((-4.0, -4.0, -50.0, -50.0), (4.0, 4.0, 50.0, 50.0))"
+    plugin(
+        "dp_box",
+        edit=lambda s: renamed("dp-box", "DpBox")(s).replace(
+            "    time_limit = 300", f"    {bounds}\n    time_limit = 300"
+        ),
+    )
+    rpcl.envs.register_envs()
+    env = gym.make("rpcl/DpBox-v0").unwrapped
+    assert env.observation_space.high.tolist() == [4.0, 4.0, 50.0, 50.0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert not [w for w in caught if "infinity" in str(w.message)]
+    plugin(
+        "dp_badbox",
+        edit=lambda s: renamed("dp-badbox", "DpBadbox")(s).replace(
+            "    time_limit = 300",
+            "    observation_bounds = ((-1.0,), (1.0,))\n    time_limit = 300",
+        ),
+    )
+    with pytest.raises(RobotError, match="observation_bounds must be"):
+        load_task("dp-badbox")
