@@ -2,7 +2,10 @@
 
 The estimate of the time left is the suite's own (remaining episodes × the seconds per
 episode measured on this robot so far, or the suite's ``episode_s`` hint, over the workers),
-not ``rich``'s (which would extrapolate from cells of very different lengths).
+not ``rich``'s (which would extrapolate from cells of very different lengths). Until a cell
+of this run has finished there is nothing to go on (the first episodes of cells started
+together on a loaded machine extrapolate to tens of hours), and the line says so instead
+of printing a number.
 """
 
 from __future__ import annotations
@@ -19,15 +22,7 @@ from rich.progress import Progress as RichProgress
 
 from benchmarks.backends import Job
 from benchmarks.store import Key
-
-
-def _fmt_time(seconds: float | None) -> str:
-    if seconds is None or seconds != seconds:
-        return "?"
-    seconds = int(max(0, seconds))
-    h, rem = divmod(seconds, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+from rpcl.progress import NO_ESTIMATE, format_duration
 
 
 def _episodes_done(run_dir: Path) -> int:
@@ -119,7 +114,7 @@ class Progress:
             else:
                 err = (result.get("error") or "").strip().splitlines()
                 extra = f"  {err[-1] if err else ''}"
-            self._print(f"{what} {job.cell.label}  {_fmt_time(time.time() - t0)}{extra}")
+            self._print(f"{what} {job.cell.label}  {format_duration(time.time() - t0)}{extra}")
         self.tick()
 
     def tick(self) -> None:
@@ -159,7 +154,10 @@ class Progress:
         return sum(every) / len(every) if every else None
 
     def remaining_s(self) -> float | None:
-        """Estimated wall time left: remaining episodes x seconds per episode / workers."""
+        """Estimated wall time left: remaining episodes x seconds per episode / workers;
+        ``None`` (not known) until a cell of this run has finished."""
+        if self.done == 0:
+            return None
         pending = [j for j in self.jobs if j.key not in self.started_keys]
         work = 0.0
         for job in pending:
@@ -186,9 +184,15 @@ class Progress:
             f"[rpcl bench] {self.done + self.failed}/{total} cells finished "
             f"({self.done} done, {self.failed} failed, {len(self.running)} running"
             + (f", {self.skipped} already stored" if self.skipped else "")
-            + f"); elapsed {_fmt_time(time.time() - self.start)}, "
-            f"remaining ~{_fmt_time(self.remaining_s())}"
+            + f"); elapsed {format_duration(time.time() - self.start)}, "
+            f"remaining {self._estimate()}"
         )
+
+    def _estimate(self) -> str:
+        left = self.remaining_s()
+        if left is None:
+            return f"{NO_ESTIMATE} (no cell finished)" if self.done == 0 else NO_ESTIMATE
+        return f"~{format_duration(left)}"
 
     def _print(self, line: str) -> None:
         self._last_line = time.time()
@@ -202,7 +206,7 @@ class Progress:
         note = (
             f"{self.done} done, {self.failed} failed, {len(self.running)} running"
             + (f", {self.skipped} already stored" if self.skipped else "")
-            + f"; remaining ~{_fmt_time(self.remaining_s())}"
+            + f"; remaining {self._estimate()}"
         )
         self._bars.update(self._suite_bar, completed=self.done + self.failed, note=note)
         for key, bar in self._cell_bars.items():

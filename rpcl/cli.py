@@ -158,6 +158,8 @@ def cmd_robots(args: argparse.Namespace) -> int:
     """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
     if args.check is not None:
         return cmd_robots_check(args.check)
+    if args.new is not None:
+        return cmd_robots_new(*args.new)
     with warnings.catch_warnings():  # the problems are listed below, once each
         warnings.simplefilter("ignore", RobotWarning)
         rows, errors = robot_rows()
@@ -188,6 +190,22 @@ def cmd_robots_check(name: str) -> int:
         f"robot {name!r}: ok (entry point, attributes, model file, observation size, and "
         f"{len(cls.actions)} action variant(s) stepped, each action component against the "
         f"model's actuators: {', '.join(cls.actions)})"
+    )
+    return 0
+
+
+def cmd_robots_new(name: str, directory: str) -> int:
+    """``rpcl robots --new NAME DIR``: a new robot's distribution from the template."""
+    from robots.scaffold import names, new_robot
+
+    files = new_robot(name, directory)
+    package = names(name)["package"]
+    print(f"wrote {len(files)} files of robot {name!r} into {directory}:")
+    for path in files:
+        print(f"  {path}")
+    print(
+        f"next: pip install -e {directory}; {PROG} robots --check {name}; "
+        f"pytest {Path(directory) / 'tests'}; then edit {package}/model.xml and task.py"
     )
     return 0
 
@@ -411,6 +429,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--check",
         metavar="NAME",
         help="run every plug-in check on robot NAME (its entry point, MJCF and spec)",
+    )
+    p.add_argument(
+        "--new",
+        nargs=2,
+        metavar=("NAME", "DIR"),
+        help="write a new robot's distribution into DIR from the template (robots/README.md)",
     )
     p.set_defaults(func=cmd_robots)
 

@@ -16,6 +16,8 @@ from types import TracebackType
 from typing import TextIO
 
 NO_ESTIMATE = "not known yet"
+SHOW_AFTER_S = 3.0  # work shorter than this shows no progress
+LINE_EVERY_S = 15.0  # interval of the plain lines (not on a terminal)
 
 
 def format_duration(seconds: float | None) -> str:
@@ -52,7 +54,8 @@ class Progress:
     unit
         Their name, e.g. ``"steps"``.
     after_s, every_s
-        Delay before anything is shown; interval between plain lines.
+        Delay before anything is shown; interval between plain lines (default:
+        ``SHOW_AFTER_S``, ``LINE_EVERY_S``).
     stream
         Where to write (default: stderr).
     clock
@@ -65,13 +68,14 @@ class Progress:
         total: int,
         *,
         unit: str = "steps",
-        after_s: float = 3.0,
-        every_s: float = 15.0,
+        after_s: float | None = None,
+        every_s: float | None = None,
         stream: TextIO | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.description, self.total, self.unit = description, total, unit
-        self.after_s, self.every_s = after_s, every_s
+        self.after_s = SHOW_AFTER_S if after_s is None else after_s
+        self.every_s = LINE_EVERY_S if every_s is None else every_s
         self.stream = sys.stderr if stream is None else stream
         self.clock = clock
         self.start = clock()
