@@ -26,12 +26,19 @@ def test_classic_ids_are_registered():
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_check_env(env_id):
+def test_check_env_with_its_defaults_passes_headless(env_id, monkeypatch):
+    """gymnasium's check_env as a user runs it (render check included: every mode the
+    environment lists is made and drawn) without a display, and stable-baselines3's."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     env = gym.make(env_id).unwrapped
+    assert "human" not in env.metadata["render_modes"]
     with warnings.catch_warnings():
         # The observation boxes are unbounded on purpose (velocities have no hard limit).
         warnings.filterwarnings("ignore", message=".*observation space m.*infinity")
-        check_env(env, skip_render_check=True)
+        check_env(env)
+        sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+        sb3_checker.check_env(env, warn=False)
     env.close()
 
 
