@@ -3,8 +3,9 @@
 One helper for every long loop of the ``rpcl`` command (an evaluation's control steps, a
 video's frames); ``rpcl bench`` (``benchmarks/progress.py``) shares its time format. Work
 that ends within ``after_s`` seconds shows nothing. The time left is extrapolated from the
-work done so far; with nothing done yet there is nothing to go on, and the line says so
-instead of printing a number.
+rate of the work since its first unit was done (the first one carries the setup: building a
+batch of 1000 simulator copies, compiling); before a second update there is nothing to go
+on, and the line says so instead of printing a number.
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ class Progress:
         self.note = ""
         self.shown = False
         self._last_line: float | None = None
+        self._first: tuple[float, int] | None = None  # (time, units) of the first update
         self._bar = None
         self._bar_task = None
 
@@ -102,7 +104,10 @@ class Progress:
 
     def line(self) -> str:
         """The plain progress line: done, elapsed and time left (or that it is not known)."""
-        left = remaining_s(self.elapsed(), self.completed, self.total)
+        left = None
+        if self._first is not None:
+            t0, c0 = self._first
+            left = remaining_s(self.clock() - t0, self.completed - c0, self.total - c0)
         estimate = NO_ESTIMATE if left is None else f"~{format_duration(left)}"
         note = f"; {self.note}" if self.note else ""
         return (
@@ -112,6 +117,8 @@ class Progress:
 
     def update(self, completed: int, note: str = "") -> None:
         """Record ``completed`` units done so far (and a note shown beside them)."""
+        if self._first is None:
+            self._first = (self.clock(), completed)
         self.completed, self.note = completed, note
         elapsed = self.elapsed()
         if not self.shown:

@@ -31,15 +31,15 @@ def test_short_work_shows_nothing_and_long_work_shows_lines() -> None:
     clock, out = Clock(), io.StringIO()
     with Progress("eval x", 100, after_s=3.0, every_s=10.0, stream=out, clock=clock) as p:
         clock.now = 4.0
-        p.update(0)  # nothing done yet: nothing to go on
+        p.update(1)  # the first step carries the setup: nothing to go on yet
         clock.now = 6.0
         p.update(10)  # within every_s of the last line: no new line
         clock.now = 14.0
-        p.update(20, note="3/8 episodes ended")
+        p.update(21, note="3/8 episodes ended")  # 20 steps in 10 s since the first
     lines = out.getvalue().splitlines()
-    assert lines[0] == f"eval x: 0/100 steps; elapsed 0:04, remaining {NO_ESTIMATE}"
-    assert lines[1] == "eval x: 20/100 steps; 3/8 episodes ended; elapsed 0:14, remaining ~0:56"
-    assert len(lines) == 3 and lines[2].startswith("eval x: 20/100 steps")  # the closing line
+    assert lines[0] == f"eval x: 1/100 steps; elapsed 0:04, remaining {NO_ESTIMATE}"
+    assert lines[1] == "eval x: 21/100 steps; 3/8 episodes ended; elapsed 0:14, remaining ~0:39"
+    assert len(lines) == 3 and lines[2].startswith("eval x: 21/100 steps")  # the closing line
 
 
 def test_the_estimate_needs_work_done() -> None:
