@@ -374,6 +374,8 @@ def test_mujocos_multi_line_xml_errors_come_on_one_line(plugin, run_cli) -> None
 def test_headless_gymnasium_check_env_with_its_defaults(plugin, monkeypatch) -> None:
     """gymnasium's check_env, render check included, passes without a display: the
     environment lists 'human' only where a display exists."""
+    import warnings
+
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
@@ -387,7 +389,9 @@ def test_headless_gymnasium_check_env_with_its_defaults(plugin, monkeypatch) -> 
     rpcl.envs.register_envs()
     env = gym.make("rpcl/DpGym-v0").unwrapped
     assert "human" not in env.metadata["render_modes"]
-    check_env(env)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*observation space m.*infinity")
+        check_env(env)
     monkeypatch.setenv("DISPLAY", ":0")
     modes = gym.make("rpcl/DpGym-v0").unwrapped.metadata["render_modes"]
     assert modes == (["rgb_array", "human"] if rendering_available() else [])
