@@ -30,15 +30,15 @@ import argparse
 import json
 import os
 import sys
+import time
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from robots import RobotError, Task, load_task, robot_classes
+from robots import RobotError, RobotWarning, Task, load_task, robot_classes
+from rpcl.tables import robots_table
 
 PROG = "rpcl"
 
@@ -111,25 +111,35 @@ def _exit_code(value: Any) -> int:
 
 # -- rpcl robots --------------------------------------------------------------------------
 def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
-    """One row per registered task (robot x action variant), and errors of broken robots."""
+    """One row per registered task (robot x action variant), and the problems of broken
+    robots: those the loader left out (:func:`robots.robot_problems`) and those found
+    building them, one message each."""
     from controllers import demonstrators_for
+    from robots import model_problems, robot_problems
     from robots.checks import check_task
 
-    rows, errors = [], []
-    for name, cls in robot_classes().items():
+    rows = []
+    errors = [m for messages in robot_problems().values() for m in messages]
+    for name, cls in robot_classes(warn=False).items():
+        problems = model_problems(name)
+        if problems:
+            errors.extend(problems)
+            continue
         versions = [False, True] if cls.supports_absorbing else [False]
         for variant, absorbing in ((v, a) for v in cls.actions for a in versions):
             try:
                 task = cls(variant)
                 problems = check_task(task, batch_size=1, variants=(variant,))
                 if problems:
-                    errors.extend(problems)
+                    errors.extend(p for p in problems if p not in errors)
                     continue
                 if absorbing:
                     task.make_absorbing()
                 row = task.describe()
             except Exception as exc:  # a broken robot must not hide the others
-                errors.append(f"robot {name!r} ({variant}): {exc}")
+                message = f"robot {name!r} ({variant}): {' '.join(str(exc).split())}"
+                if message not in errors:
+                    errors.append(message)
                 continue
             row["variant"] = variant
             row["description"] = task.description + (
@@ -144,20 +154,15 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
     return rows, errors
 
 
-def _format_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(headers)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True)).rstrip()]
-    lines.append("  ".join("-" * w for w in widths))
-    for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return "\n".join(lines)
-
-
 def cmd_robots(args: argparse.Namespace) -> int:
     """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
     if args.check is not None:
         return cmd_robots_check(args.check)
-    rows, errors = robot_rows()
+    if args.new is not None:
+        return cmd_robots_new(*args.new)
+    with warnings.catch_warnings():  # the problems are listed below, once each
+        warnings.simplefilter("ignore", RobotWarning)
+        rows, errors = robot_rows()
     if args.json is not None:
         text = json.dumps(rows, indent=1)
         if args.json == "-":
@@ -165,22 +170,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
         else:
             _write_text(_check_output_file(args.json, "--json"), text)
     else:
-        table = [
-            [
-                r["task"],
-                r["gym_id"],
-                _short_list(r["observation"]),
-                r["action"],
-                f"{r['control_period_s']:g} s",
-                str(r["time_limit"]),
-                f"{r['score']} ({'higher' if r['higher_is_better'] else 'lower'} is better)",
-                ", ".join(r["demonstrators"]) or "-",
-            ]
-            for r in rows
-        ]
-        headers = ["task", "gym id", "observation", "action", "period", "limit", "score"]
-        headers.append("demonstrators")
-        print(_format_table(headers, table))
+        print(robots_table(rows))
     for err in errors:
         print(f"{PROG} robots: {err}", file=sys.stderr)
     return 2 if errors else 0
@@ -195,19 +185,29 @@ def cmd_robots_check(name: str) -> int:
         print(f"{PROG} robots --check: {problem}", file=sys.stderr)
     if problems:
         return 2
-    cls = robot_classes()[name]
+    cls = robot_classes(warn=False)[name]
     print(
         f"robot {name!r}: ok (entry point, attributes, model file, observation size, and "
-        f"{len(cls.actions)} action variant(s) stepped: {', '.join(cls.actions)})"
+        f"{len(cls.actions)} action variant(s) stepped, each action component against the "
+        f"model's actuators: {', '.join(cls.actions)})"
     )
     return 0
 
 
-def _short_list(names: Sequence[str], width: int = 40) -> str:
-    text = ", ".join(names)
-    if len(text) <= width:
-        return text
-    return f"{len(names)}: {', '.join(names[:2])}, …"
+def cmd_robots_new(name: str, directory: str) -> int:
+    """``rpcl robots --new NAME DIR``: a new robot's distribution from the template."""
+    from robots.scaffold import names, new_robot
+
+    files = new_robot(name, directory)
+    package = names(name)["package"]
+    print(f"wrote {len(files)} files of robot {name!r} into {directory}:")
+    for path in files:
+        print(f"  {path}")
+    print(
+        f"next: pip install -e {directory}; {PROG} robots --check {name}; "
+        f"pytest {Path(directory) / 'tests'}; then edit {package}/model.xml and task.py"
+    )
+    return 0
 
 
 def _write_text(path: Path, text: str) -> None:
@@ -279,16 +279,30 @@ def resolve_policy(spec: str, task: Task, pairs: Sequence[str] | None) -> tuple[
 
 # -- rpcl eval ----------------------------------------------------------------------------
 def cmd_eval(args: argparse.Namespace) -> int:
-    """``rpcl eval``: the policy on the first N states of the robot's fixed evaluation set."""
-    from rpcl.evaluation import evaluate
+    """``rpcl eval``: the policy on the first N states of the robot's fixed evaluation set.
 
+    Progress on stderr once the work runs a few seconds (:mod:`rpcl.progress`); the printed
+    wall time covers all of it: loading, the evaluation and the videos.
+    """
+    from rpcl.evaluation import evaluate
+    from rpcl.progress import Progress
+    from rpcl.tables import evaluation_summary
+
+    start = time.perf_counter()
     task = load_task(args.robot)
     out = _check_output_file(args.json, "--json") if args.json else None
     n = args.episodes
     task.evaluation_states(n)  # validates n against the set's size before any work
     renderer = _video_renderer(task, args.video) if args.video else None
     policy, name, used = resolve_policy(args.policy, task, args.set)
-    result = evaluate(task, policy, n, policy_name=name, record=renderer is not None)
+    with Progress(f"eval {name} on {task.task_id}", task.time_limit) as progress:
+
+        def on_step(steps: int, ended: int) -> None:
+            progress.update(steps, note=f"{ended}/{n} episodes ended")
+
+        result = evaluate(
+            task, policy, n, policy_name=name, record=renderer is not None, on_step=on_step
+        )
     result.extra.update(
         {
             "policy_params": used,
@@ -296,73 +310,31 @@ def cmd_eval(args: argparse.Namespace) -> int:
             "rpcl_bench_version": _version(),
         }
     )
-    s = result.summary()
-    unit = task.score_name
-    better = "higher" if task.higher_is_better else "lower"
-    lines = [
-        f"robot           {task.task_id} ({task.gym_id})",
-        f"policy          {name}",
-        f"episodes        {s['n_episodes']} of the fixed set, hash {s['initial_states']}",
-        f"score           {s['score_mean']:.2f} ± {s['score_std']:.2f}  ({unit}, {better} "
-        "is better)",
-        f"median          {s['score_median']:.2f}",
-        f"min / max       {np.min(result.scores):.2f} / {np.max(result.scores):.2f}",
-        f"success rate    {100 * s['success_rate']:.1f} %",
-        f"wall time       {s['wall_time_s']:.2f} s  ({s['env_steps']} env steps)",
-    ]
-    print("\n".join(lines))
+    paths: list[Path] = []
+    video_s = 0.0
+    if renderer is not None:
+        from rpcl.video import write_videos
+
+        video_start = time.perf_counter()
+        paths = write_videos(task, renderer, result.trajectories or [], Path(args.video), name)
+        video_s = time.perf_counter() - video_start
+    print(evaluation_summary(task, name, result, time.perf_counter() - start, video_s))
     if out is not None:
         result.write_json(out)
         print(f"wrote           {out}")
-    if renderer is not None:
-        paths = write_videos(renderer, result.trajectories or [], Path(args.video), name)
+    if paths:
         print(f"videos          {len(paths)} MP4 in {args.video} ({paths[0].name} ...)")
     return 0
 
 
 def _video_renderer(task: Task, directory: str) -> Any:
-    """Check ``--video DIR`` before any work: a writable directory and a GL backend."""
-    import tempfile
+    """``--video DIR`` checked before any work (:func:`rpcl.video.video_renderer`)."""
+    from rpcl.video import VideoUnavailableError, video_renderer
 
-    from rpcl.envs import StateRenderer
-
-    path = Path(directory)
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".rpcl-video-check"):
-            pass
-    except OSError as exc:
-        reason = exc.strerror or exc
-        raise ValueError(f"--video {directory}: cannot write there ({reason})") from None
-    try:
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError:
-        raise CommandUnavailableError(
-            "--video needs imageio and imageio-ffmpeg (pip install imageio imageio-ffmpeg)"
-        ) from None
-    return StateRenderer(task)  # no GL backend, or no MJCF: RobotError, exit code 2
-
-
-def write_videos(renderer: Any, trajectories: Sequence[np.ndarray], directory: Path,
-                 policy: str) -> list[Path]:  # fmt: skip
-    """One MP4 per episode (``<task>-<policy>-<index>.mp4``), every control step a frame,
-    at the task's control rate."""
-    import imageio.v2 as imageio
-
-    task = renderer.task
-    fps = 1.0 / task.control_period
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in Path(policy).name)
-    paths = []
-    for i, states in enumerate(trajectories):
-        path = directory / f"{task.task_id}-{safe}-{i:04d}.mp4"
-        with imageio.get_writer(
-            path, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
-        ) as writer:
-            for state in states:
-                writer.append_data(renderer.frame(state))
-        paths.append(path)
-    renderer.close()
-    return paths
+        return video_renderer(task, directory)  # no GL backend, no renderer: exit code 2
+    except VideoUnavailableError as exc:
+        raise CommandUnavailableError(str(exc)) from None
 
 
 def _version() -> str | None:
@@ -438,7 +410,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub_kw = {"epilog": EXIT_CODES, "formatter_class": argparse.RawDescriptionHelpFormatter}
 
     p = sub.add_parser(
-        "robots", **sub_kw, help="list registered robots, their tasks and demonstrators"
+        "robots",
+        **sub_kw,
+        help="list registered robots, their tasks and demonstrators",
+        description="List every registered robot's tasks and demonstrators. A broken robot "
+        "(one the plug-in checks leave out, or one that fails when built) is named on stderr, "
+        "one line per problem with its fix, and makes the exit status 2; the healthy robots "
+        "are listed all the same.",
     )
     p.add_argument(
         "--json",
@@ -451,6 +429,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--check",
         metavar="NAME",
         help="run every plug-in check on robot NAME (its entry point, MJCF and spec)",
+    )
+    p.add_argument(
+        "--new",
+        nargs=2,
+        metavar=("NAME", "DIR"),
+        help="write a new robot's distribution into DIR from the template (robots/README.md)",
     )
     p.set_defaults(func=cmd_robots)
 
