@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import io
 import pickle
 import zipfile
 from pathlib import Path
@@ -33,7 +34,9 @@ import torch
 
 from robots import RobotError, Task
 from rpcl.config import make_config
+from rpcl.learner_state import check_learner_state
 from rpcl.networks import NumpyActor, Policy
+from rpcl.schema import MAX_DEPTH, nesting_depth
 
 if TYPE_CHECKING:
     from rpcl.baselines.maxent import TabularPolicy
@@ -189,13 +192,28 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
         The file to write.
     state
         ``{"learner": ..., "meta": ...}``: turned into plain data by :func:`to_plain`.
+
+    Raises
+    ------
+    OSError
+        The file cannot be written (a full disk, a read-only place): one line naming it;
+        the ``.tmp`` beside it is removed and an earlier checkpoint at ``path`` is kept.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     plain = {"format": FORMAT, "format_version": FORMAT_VERSION, **to_plain(state)}
+    # Serialised in memory, then written as bytes: torch's file writer reports a full disk
+    # as a RuntimeError that names no cause ("unexpected pos 64 vs 0"); a plain write
+    # raises the OSError that does (ENOSPC).
+    buffer = io.BytesIO()
+    torch.save(plain, buffer)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(plain, tmp)
-    tmp.replace(path)
+    try:
+        tmp.write_bytes(buffer.getbuffer())
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write checkpoint {path}: {exc.strerror or exc}") from None
 
 
 def save_snapshot(path: str | Path, learner: Any) -> None:
@@ -214,13 +232,16 @@ def save_snapshot(path: str | Path, learner: Any) -> None:
     save_checkpoint(path, {"learner": state})
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
+def load_checkpoint(path: str | Path, resume: bool = False) -> dict[str, Any]:
     """Read checkpoint ``path`` (a file, or a run directory holding ``checkpoint.pt``).
 
     Parameters
     ----------
     path
         The file or run directory.
+    resume
+        Training resumes from it: its learner state must hold every field its kind's table
+        lists (:mod:`rpcl.learner_state`), not only those evaluation reads.
 
     Returns
     -------
@@ -232,7 +253,9 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     ------
     CheckpointError
         Missing, truncated, not plain data (it would run code), another format version,
-        or a structure that is not a checkpoint's; one line naming the file.
+        nested deeper than :data:`rpcl.schema.MAX_DEPTH`, a structure that is not a
+        checkpoint's, or a learner field of the wrong type or range; one line naming the
+        file.
     """
     path = Path(path)
     if path.is_dir():
@@ -271,6 +294,10 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{path}: checkpoint format_version {raw['format_version']!r}, this package reads "
             f"{FORMAT_VERSION}"
         )
+    if nesting_depth(raw) > MAX_DEPTH:
+        raise CheckpointError(
+            f"{path}: nested more than {MAX_DEPTH} levels deep (a checkpoint nests a few); refused"
+        )
     learner = raw.get("learner")
     if not isinstance(learner, dict):
         raise CheckpointError(f"{path}: 'learner' must be a dict, found {_kind(learner)}")
@@ -284,9 +311,12 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if (p := _json_problem(learner["config"], "learner.config")) is not None:
         raise CheckpointError(f"{path}: {p}")
     try:
-        return from_plain(raw)
+        state = from_plain(raw)
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from None
+    if (why := check_learner_state(state["learner"], resume=resume)) is not None:
+        raise CheckpointError(f"{path}: {why}; refused, nothing was changed")
+    return state
 
 
 def _first_line(exc: BaseException) -> str:

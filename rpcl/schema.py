@@ -34,11 +34,13 @@ import numpy as np
 from robots import RobotError
 
 __all__ = [
+    "MAX_DEPTH",
     "SchemaError",
     "check_value",
     "check_values",
     "dataclass_types",
     "describe",
+    "nesting_depth",
     "parse_assignments",
     "parse_text",
     "signature_types",
@@ -333,3 +335,29 @@ def _check_known(key: str, types_: Mapping[str, Any], unknown: str) -> None:
 def _short(text: str, width: int = 60) -> str:
     """``text`` cut to ``width`` characters for a one-line message."""
     return text if len(text) <= width else text[: width - 3] + "..."
+
+
+# Nesting deeper than this is refused in every nested input (suite files, --against files,
+# checkpoints): a setting nests a few levels at most, and recursive readers (the TOML
+# parser, the checks here) would otherwise end in a RecursionError.
+MAX_DEPTH = 64
+
+
+def nesting_depth(value: Any, limit: int = MAX_DEPTH) -> int:
+    """How deep ``value`` nests lists, tuples and dicts (a scalar: 0), counted without
+    recursion and only up to ``limit + 1`` (so a 10 000-deep value costs ``limit`` steps)."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict):
+            children: Iterable[Any] = item.values()
+        elif isinstance(item, list | tuple):
+            children = item
+        else:
+            continue
+        deepest = max(deepest, depth + 1)
+        if deepest > limit:
+            return deepest
+        stack.extend((child, depth + 1) for child in children)
+    return deepest

@@ -186,7 +186,7 @@ def train_run(
         learner = RPCL(task, config, make_demonstrations(task, demonstrator, config, seed), seed)
     ckpt_path = out / CHECKPOINT_NAME
     if ckpt_path.exists():
-        saved = load_checkpoint(ckpt_path)
+        saved = load_checkpoint(ckpt_path, resume=True)
         if not _same_run(saved.get("meta", {}), json.loads(json.dumps(meta))):
             raise RobotError(f"{out} holds a run with another configuration; use a new --out")
         try:
@@ -295,8 +295,12 @@ def _restore(out: Path, created: bool, kept: dict[Path, bytes | None]) -> None:
 def _write_json(path: Path, value: dict[str, Any]) -> None:
     """Write ``value`` as JSON atomically (never a half-written file)."""
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(value, indent=1))
-    tmp.replace(path)
+    try:
+        tmp.write_text(json.dumps(value, indent=1))
+        tmp.replace(path)
+    except OSError as exc:  # a full disk: one line (exit 1), and no .tmp left behind
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[str, Any]:

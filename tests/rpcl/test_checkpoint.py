@@ -239,3 +239,103 @@ def test_copied_run_dir_still_evaluates(tmp_path, run_dir, cartpole):
     copy = tmp_path / "copy"
     shutil.copytree(run_dir, copy)
     assert load_policy(copy / "checkpoint.pt", cartpole) is not None
+
+
+# -- the learner state read at resume (rpcl.learner_state) ----------------------------------
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``rpcl train cartpole --demonstrator lqr --episodes 3 --out cp`` (the issue's ``cp``)."""
+    from rpcl.cli import main
+
+    out = tmp_path_factory.mktemp("cli") / "cp"
+    assert main(["train", "cartpole", "--demonstrator", "lqr", "--episodes", "3", "--out",
+                 str(out)]) == 0  # fmt: skip
+    return out
+
+
+def _files(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in path.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("episode", -1, "learner.episode: must be in [0, 2**53), found -1"),
+        ("episode", "3", "learner.episode: expected an integer, found str '3'"),
+        ("episode", 3.0, "learner.episode: expected an integer, found float 3.0"),
+        ("episode", 10**30, "learner.episode: must be in [0, 2**53)"),
+        ("env_steps", None, "learner.env_steps: expected an integer, found null"),
+        ("rho", "0.5", "learner.rho: expected a number, found str"),
+        ("rho", 1.5, "learner.rho: must be in [0, 1)"),
+        ("schedule_index", "2", "learner.schedule_index: expected an integer"),
+        ("schedule_index", 10**9, "learner.schedule_index: must be in [0, 100]"),
+        ("inventory", [1, 2, 3], "learner.inventory: item 1 is 1, not a trajectory"),
+        ("margins", ["a"], "learner.margins: item 1 is 'a', not a finite number"),
+        ("torch_rng", [1], "learner.torch_rng: expected torch's generator state"),
+        ("policy_opt", 5, "learner.policy_opt: expected an optimiser state"),
+        ("kind", "Nope", "learner.kind 'Nope' is not a learner this package knows; known:"),
+        ("kind", None, "learner has no 'kind'"),
+    ],
+)
+def test_resume_refuses_a_learner_field_and_changes_nothing(
+    tmp_path, cli_run, run_cli, field, value, message
+):
+    run = tmp_path / "run"
+    shutil.copytree(cli_run, run)
+    raw = torch.load(run / "checkpoint.pt", weights_only=True)
+    if value is None and field == "kind":
+        del raw["learner"]["kind"]
+    else:
+        raw["learner"][field] = value
+    torch.save(raw, run / "checkpoint.pt")
+    before = _files(run)
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--episodes", 6,
+                         "--out", run)  # fmt: skip
+    assert rc == 2, err
+    assert message in err and str(run / "checkpoint.pt") in err
+    assert len(err.strip().splitlines()) == 1
+    assert _files(run) == before  # curve.csv keeps its header and episodes 1-3
+
+
+def test_an_unedited_checkpoint_resumes(tmp_path, cli_run, run_cli):
+    run = tmp_path / "run"
+    shutil.copytree(cli_run, run)
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--episodes", 4,
+                         "--out", run)  # fmt: skip
+    assert rc == 0, err
+    rows = (run / "curve.csv").read_text().splitlines()
+    assert rows[0].startswith("episode,") and [r.split(",")[0] for r in rows[1:]] == list("1234")
+
+
+def test_a_deeply_nested_checkpoint_is_one_line(tmp_path, cartpole, run_cli):
+    import sys
+
+    deep: list = []
+    for _ in range(5000):
+        deep = [deep]
+    path = tmp_path / "deep.pt"
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(20_000)  # torch.save pickles recursively; torch.load does not
+    try:
+        torch.save(_plain({"task": "cartpole", "config": {}, "x": deep}), path)
+    finally:
+        sys.setrecursionlimit(limit)
+    rc, _, err = run_cli("eval", "cartpole", "--policy", path, "--episodes", 1)
+    assert rc == 2 and "nested more than 64 levels deep" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_checkpoint_that_cannot_be_written_is_one_oserror(tmp_path, monkeypatch):
+    import errno
+
+    real = Path.write_bytes
+
+    def full(self, data):
+        real(self, bytes(data)[:10])  # a partial write, then the disk is full
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    path = tmp_path / "checkpoint.pt"
+    with pytest.raises(OSError, match=r"cannot write checkpoint .*: No space left on device$"):
+        save_checkpoint(path, {"learner": {"task": "cartpole", "config": {}}})
+    assert list(tmp_path.iterdir()) == []  # no .tmp left behind
