@@ -339,3 +339,26 @@ def test_a_checkpoint_that_cannot_be_written_is_one_oserror(tmp_path, monkeypatc
     with pytest.raises(OSError, match=r"cannot write checkpoint .*: No space left on device$"):
         save_checkpoint(path, {"learner": {"task": "cartpole", "config": {}}})
     assert list(tmp_path.iterdir()) == []  # no .tmp left behind
+
+
+@pytest.mark.parametrize(
+    ("method", "robot", "demonstrator"),
+    [("rpcl", "cartpole", "lqr"), ("ac-env", "cartpole", "lqr"), ("bc", "cartpole", "lqr"),
+     ("gail", "cartpole", "lqr"), ("max-margin", "cartpole", "lqr"),
+     ("maxent", "mountaincar", "energy")],
+)  # fmt: skip
+def test_every_learner_kind_s_own_state_passes_its_table(tmp_path, method, robot, demonstrator):
+    """Each table of rpcl.learner_state describes what its learner's state_dict writes."""
+    from rpcl.learner_state import LEARNER_KINDS, check_learner_state
+    from rpcl.train import train_run
+
+    out = tmp_path / method
+    train_run(robot, method=method, demonstrator=demonstrator, episodes=2, out=out,
+              progress=False, snapshots=2, overrides={"demo_episodes": 2} if method == "maxent"
+              else None)  # fmt: skip
+    state = load_checkpoint(out, resume=True)["learner"]
+    assert state["kind"] in LEARNER_KINDS
+    assert set(LEARNER_KINDS[state["kind"]]) <= set(state)
+    assert check_learner_state(state, resume=True) is None
+    for snapshot in (out / "snapshots").glob("*.pt"):
+        load_checkpoint(snapshot)  # a snapshot passes the evaluation check
