@@ -298,7 +298,12 @@ def main(argv: list[str] | None = None) -> int:
     def report() -> int:
         suite = load_suite(args.suite) if args.suite else None
         cells = suite_cells(suite) if suite is not None else None
-        print(write_report(args.out, suite=suite, figures=not args.no_figures, cells=cells))
+        try:
+            path = write_report(args.out, suite=suite, figures=not args.no_figures, cells=cells)
+        except OSError as exc:  # a full disk, a read-only place: not the store's fault
+            print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 1
+        print(path)
         return 0
 
     return on_store(prog, args.out, report)

@@ -55,7 +55,7 @@ looks at them.
 """
 
 from benchmarks.store.database import SCHEMA_VERSION, STORE_NAME, ResultStore
-from benchmarks.store.files import PID_NAME, StoreError, lock_results_dir
+from benchmarks.store.files import PID_NAME, StoreError, StoreWriteError, lock_results_dir
 from benchmarks.store.records import (
     DIVERGED_MARK,
     EARLY_STOP,
@@ -80,6 +80,7 @@ __all__ = [
     "ResultStore",
     "Snapshot",
     "StoreError",
+    "StoreWriteError",
     "divergence",
     "lock_results_dir",
 ]

@@ -3,8 +3,10 @@ sessions in transactions, reading records)."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterator
@@ -14,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.store.files import StoreConnection, StoreError, check_store_file, recovery_hint
+from benchmarks.store.checks import check_records
+from benchmarks.store.files import (
+    StoreConnection,
+    StoreError,
+    StoreWriteError,
+    check_store_file,
+    recovery_hint,
+)
 from benchmarks.store.records import CellRecord, Evaluation, Key, Snapshot
 
 STORE_NAME = "results.sqlite"
@@ -100,6 +109,47 @@ CREATE TABLE IF NOT EXISTS sessions (
 _TABLES = ("meta", "cells", "evaluations")  # every version has these
 
 
+def _write_schema(conn: Any, cell_columns: set[str]) -> None:
+    """The tables (those missing: a version-1 store gains ``snapshots``) and the version."""
+    for stmt in _SCHEMA.split(";"):
+        if stmt.strip():
+            conn.execute(stmt)
+    if cell_columns and "failure_json" not in cell_columns:  # a store from before it
+        conn.execute("ALTER TABLE cells ADD COLUMN failure_json TEXT")
+    conn.execute(
+        "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
+        (str(SCHEMA_VERSION),),
+    )
+
+
+def _create(path: Path) -> None:
+    """A new, empty store at ``path``, created atomically: written beside it, then renamed.
+
+    A failure on the way (a full disk) leaves nothing at ``path`` and nothing beside it,
+    so a later run starts a new store instead of refusing a half-created one.
+
+    Raises
+    ------
+    StoreWriteError
+        The file could not be written (exit 1: not the input's fault).
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.new")
+    leftovers = [tmp, tmp.with_name(tmp.name + "-journal")]
+    try:
+        conn = sqlite3.connect(tmp, isolation_level=None)
+        try:
+            conn.execute("BEGIN IMMEDIATE")
+            _write_schema(conn, set())
+            conn.execute("COMMIT")
+        finally:
+            conn.close()
+        os.replace(tmp, path)
+    except (sqlite3.Error, OSError) as exc:
+        for p in leftovers:
+            p.unlink(missing_ok=True)
+        raise StoreWriteError(f"cannot create result store {path}: {exc}") from None
+
+
 def _reading(method: Callable[..., Any]) -> Callable[..., Any]:
     """A reader whose undecodable rows (damaged JSON, values of the wrong type) raise
     :class:`StoreError` naming the file, not a bare decoding error."""
@@ -147,6 +197,7 @@ class ResultStore:
             raise StoreError(f"no result store at {path} (run `rpcl bench` first)")
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
+            _create(path)
         try:
             if readonly:
                 # Without a write-ahead log beside it (no writer is active) the file is read
@@ -161,22 +212,15 @@ class ResultStore:
         raw.row_factory = sqlite3.Row
         self._conn = StoreConnection(raw, path)
         try:
-            if exists:
-                self._check_content()
+            self._check_content()  # every record too: before anything is written
             if not readonly:
                 self._conn.execute("PRAGMA foreign_keys = ON")
                 self._conn.execute("PRAGMA journal_mode = WAL")
                 self._conn.execute("PRAGMA synchronous = FULL")
-                for stmt in _SCHEMA.split(";"):
-                    if stmt.strip():
-                        self._conn.execute(stmt)
-                if "failure_json" not in self._cell_columns():  # a store from before it
-                    self._conn.execute("ALTER TABLE cells ADD COLUMN failure_json TEXT")
-                # A version-1 store has just gained the (empty) snapshots table: version 2.
-                self._conn.execute(
-                    "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
-                    (str(SCHEMA_VERSION),),
-                )
+                # All or nothing: a write that fails half-way (a full disk) leaves the
+                # store as it was, never a file with some of the tables.
+                with self.transaction() as c:
+                    _write_schema(c, self._cell_columns())
         except BaseException:
             self._conn.close()
             raise
@@ -213,6 +257,7 @@ class ResultStore:
                 f"result store {path} has schema_version {version!r}; this rpcl-bench reads "
                 f"1 and {SCHEMA_VERSION} (a newer version wrote it?); {recovery_hint(path)}"
             )
+        check_records(self._conn, path, tables)
 
     def close(self) -> None:
         self._conn.close()
@@ -232,10 +277,12 @@ class ResultStore:
         conn.execute("BEGIN IMMEDIATE")
         try:
             yield conn
+            conn.execute("COMMIT")
         except BaseException:
-            conn.execute("ROLLBACK")
+            if conn.conn.in_transaction:  # SQLite may have rolled back already (disk full)
+                with contextlib.suppress(StoreError, OSError):
+                    conn.execute("ROLLBACK")
             raise
-        conn.execute("COMMIT")
 
     # -- writing --------------------------------------------------------------------------
     def write_cell(

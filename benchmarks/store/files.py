@@ -18,6 +18,12 @@ class StoreError(RobotError):
     names the file and how to recover."""
 
 
+class StoreWriteError(OSError):
+    """A write the store could not make for a cause outside it (a full disk, a read-only
+    place, a lock held too long): exit 1, not bad input. The transaction it was part of is
+    rolled back, so the store is as it was before it."""
+
+
 SQLITE_HEADER = b"SQLite format 3\x00"
 PID_NAME = ".rpcl-bench.pid"  # who holds the lock of a results directory
 
@@ -50,6 +56,10 @@ def check_store_file(path: Path) -> None:
         )
 
 
+# What SQLite says when the file, not the place it is in, is at fault.
+_DAMAGED = ("malformed", "not a database", "Could not decode")
+
+
 class StoreConnection:
     """A ``sqlite3`` connection whose errors are :class:`StoreError` naming the file (also
     those met while fetching rows, e.g. text that is not UTF-8 in a damaged page)."""
@@ -58,12 +68,12 @@ class StoreConnection:
         self.conn = conn
         self.path = path
 
-    def error(self, exc: Exception) -> StoreError:
-        text = str(exc)
+    def error(self, exc: Exception) -> StoreError | StoreWriteError:
+        text = " ".join(str(exc).split())[:200]
         operational = isinstance(exc, sqlite3.OperationalError)
-        if operational and not ("malformed" in text or "not a database" in text):
+        if operational and not any(m in text for m in _DAMAGED):
             # locked, read-only, out of disk: the file is not at fault
-            return StoreError(f"result store {self.path}: {text}")
+            return StoreWriteError(f"result store {self.path}: {text}")
         return StoreError(
             f"result store {self.path} is damaged ({text}); {recovery_hint(self.path)}"
         )

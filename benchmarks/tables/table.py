@@ -4,6 +4,7 @@ and LaTeX; and writing every table into a folder."""
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -180,9 +181,20 @@ def _tex(text: str) -> str:
 
 # -- writing --------------------------------------------------------------------------------
 def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a ``.tmp`` beside it: never a half-written file.
+
+    Raises
+    ------
+    OSError
+        One line naming ``path`` (a full disk, a read-only place); no ``.tmp`` is left.
+    """
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def write_tables(res: Results, tables: list[Table], folder: Path) -> dict[str, dict[str, Path]]:
@@ -194,12 +206,11 @@ def write_tables(res: Results, tables: list[Table], folder: Path) -> dict[str, d
         write_atomic(p["md"], t.markdown())
         write_atomic(p["tex"], t.latex())
         rows = t.csv_rows()
-        tmp = p["csv"].with_name(p["csv"].name + ".tmp")
-        with tmp.open("w", newline="") as fh:
-            fields = list(dict.fromkeys(k for r in rows for k in r)) or ["table", "row", "column"]
-            w = csv.DictWriter(fh, fieldnames=fields)
-            w.writeheader()
-            w.writerows(rows)
-        tmp.replace(p["csv"])
+        text = io.StringIO(newline="")
+        fields = list(dict.fromkeys(k for r in rows for k in r)) or ["table", "row", "column"]
+        w = csv.DictWriter(text, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+        write_atomic(p["csv"], text.getvalue())
         paths[t.name] = p
     return paths

@@ -75,7 +75,43 @@ def _foreign(path: Path) -> None:
         conn.execute("INSERT INTO photos VALUES ('cat.jpg')")
 
 
+def _sql(statement: str):
+    """A damage made with SQL: the file stays a sound SQLite database, a record does not
+    have its shape (well-formed JSON of the wrong shape too)."""
+
+    def damage(path: Path) -> None:
+        conn = sqlite3.connect(path)
+        with conn:
+            conn.execute(
+                "INSERT INTO sessions (started_at, status, suite, suite_text, command, backend, "
+                "source_hash, machine_json) VALUES (1.0, 'complete', 't', '', 'c', 'local', "
+                "'s', '{}')"
+            )
+            conn.execute(statement)
+        conn.close()  # the write-ahead log checkpointed into the file and removed
+
+    return damage
+
+
+RECORD_DAMAGE = {
+    "cell_json {": "update cells set cell_json='{'",
+    "cell_json [1,2]": "update cells set cell_json='[1,2]'",
+    "scores x": "update evaluations set scores='x'",
+    "scores of text": """update evaluations set scores='["a","b"]'""",
+    "scores too few": "update evaluations set scores='[1.0]'",
+    "seed abc": "update cells set seed='abc' where cell_id='rpcl0'",
+    "machine_json {": "update sessions set machine_json='{'",
+    "finished_at yesterday": "update cells set finished_at='yesterday'",
+    "cell_id not UTF-8": "update cells set cell_id=CAST(X'FFFE' AS TEXT)",
+    "deep JSON": "update cells set cell_json='" + "[" * 100_000 + "]" * 100_000 + "'",
+    "meta suite [1]": "insert or replace into meta values ('suite', '[1]')",
+    "meta notes 5": "insert or replace into meta values ('notes', '5')",
+    "meta expected_keys 5": "insert or replace into meta values ('expected_keys', '5')",
+    "meta expected_keys [[1]]": "insert or replace into meta values ('expected_keys', '[[1]]')",
+}
+
 DAMAGE = {
+    **{case: (_sql(sql), "damaged") for case, sql in RECORD_DAMAGE.items()},
     "garbage header": (_garbage_header, "not an SQLite database"),
     "truncated": (_truncate, "damaged"),
     "damaged pages": (_damage_pages, "damaged"),
@@ -249,3 +285,99 @@ def test_a_reader_sees_the_results_of_a_bench_still_running(tmp_path):
         writer.close()
     with ResultStore(out, readonly=True) as reader:
         assert reader.get_meta("notes") == ["second"]
+
+
+# -- a full disk: a new store is created atomically, a failed write is exit 1 ---------------
+def test_a_store_whose_creation_fails_leaves_nothing_and_is_created_next_time(
+    tmp_path, run_cli, monkeypatch
+):
+    import benchmarks.store.database as database
+
+    real = database._write_schema
+
+    def full(conn, columns):  # the disk fills after the first tables are written
+        conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        raise sqlite3.OperationalError("database or disk is full")
+
+    monkeypatch.setattr(database, "_write_schema", full)
+    out = tmp_path / "results"
+    suite = tmp_path / "tiny.toml"
+    suite.write_text(TINY_SUITE)
+    rc, _, err = run_cli("bench", "--preset", suite, "--out", out, "--workers", "1")
+    assert rc == 1, err  # not the input's fault (README, "Exit status")
+    assert f"cannot create result store {out / STORE_NAME}: database or disk is full" in err
+    assert len(err.strip().splitlines()) == 1
+    assert list(out.iterdir()) == []  # no half-created store, no .new beside it
+    monkeypatch.setattr(database, "_write_schema", real)
+    with ResultStore(out) as s:  # the space freed: a new store, never "a foreign one"
+        assert s.records() == []
+
+
+def test_a_failed_write_rolls_back_and_is_exit_1(tmp_path):
+    from benchmarks.store import StoreWriteError
+
+    out = tmp_path / "results"
+    _good_store(out)
+    with ResultStore(out) as s:
+        before = [r.key for r in s.records()]
+        s._conn.conn.execute("PRAGMA max_page_count = 1")  # a disk with no page left
+        with pytest.raises(StoreWriteError, match="database or disk is full"):
+            s.write_cell(key=("cartpole", "rpcl", "default", 9, "h"), cell_id="x",
+                         kind="train", status="failed", cell={"x": "y" * 100_000},
+                         error="e")  # fmt: skip
+        assert isinstance(StoreWriteError("x"), OSError)  # the CLI's exit 1
+        assert [r.key for r in s.records()] == before
+    with ResultStore(out, readonly=True) as s:  # still a store, with what it held
+        assert [r.key for r in s.records()] == before
+
+
+def _tmpfs(path: Path) -> bool:
+    """Mount a 2 MB tmpfs at ``path`` (root only); False where that is not possible."""
+    path.mkdir()
+    if os.geteuid() != 0:
+        return False
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(path)],
+                          capture_output=True).returncode == 0  # fmt: skip
+
+
+def test_a_full_tmpfs_is_exit_1_and_the_store_is_never_refused_after(tmp_path, run_cli):
+    disk = tmp_path / "disk"
+    if not _tmpfs(disk):
+        pytest.skip("needs root to mount a tmpfs (the simulated tests above need nothing)")
+    try:
+        suite = tmp_path / "tiny.toml"
+        suite.write_text(TINY_SUITE)
+        free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+        (disk / "fill").write_bytes(b"\0" * (free - 40_000))  # ~40 KB left
+        out = disk / "results"
+        rc, _, err = run_cli("bench", "--preset", suite, "--out", out, "--workers", "1")
+        assert rc == 1 and "database or disk is full" in err, err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+        assert not [p for p in disk.rglob("*") if p.name.endswith((".tmp", ".new"))]
+        (disk / "fill").unlink()
+        rc, _, err = run_cli("bench", "--preset", suite, "--out", out, "--workers", "1")
+        assert rc == 0, err
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+def test_a_report_that_cannot_be_written_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
+    import errno
+
+    out = tmp_path / "results"
+    _good_store(out)
+    real = Path.write_text
+
+    def full(self, *args, **kwargs):
+        if self.name.startswith("report.md"):
+            real(self, "partial")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    capsys.readouterr()
+    assert report_main([str(out), "--no-figures"]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot write {out / 'report.md'}: No space left on device" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not list(out.rglob("*.tmp")) and not (out / "report.md").exists()

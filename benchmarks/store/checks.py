@@ -1,0 +1,230 @@
+"""The check of every record of an existing store, made whenever one is opened.
+
+One rule for ``rpcl bench``, ``rpcl bench check`` and the report: a store whose records do
+not have their shapes (a column of the wrong type, JSON that does not decode or decodes to
+the wrong shape, a ``meta`` row that is not what the runner writes) is refused by all of
+them in the same one line, before anything is written to it. ``rpcl bench`` used to open the
+store for writing first and meet the damage later, so a store it then refused had already
+been changed (a session row added, a cell re-run under a seed stored as text).
+
+Each table's columns are listed with what they hold; a column a store does not have (an
+older schema version) is not checked.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from benchmarks.store.files import StoreConnection, StoreError, recovery_hint
+from rpcl.schema import MAX_DEPTH, nesting_depth
+
+Check = Callable[[Any], str | None]  # why a column's value is wrong, or None
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _text(v: Any) -> str | None:
+    return None if isinstance(v, str) else f"is {_what(v)}, not text"
+
+
+def _integer(v: Any) -> str | None:
+    return None if _is_int(v) else f"is {_what(v)}, not an integer"
+
+
+def _number(v: Any) -> str | None:
+    return None if _is_number(v) else f"is {_what(v)}, not a number"
+
+
+def _optional(check: Check) -> Check:
+    return lambda v: None if v is None else check(v)
+
+
+def _json(shape: Check) -> Check:
+    """A text column holding JSON of ``shape``."""
+
+    def check(v: Any) -> str | None:
+        if not isinstance(v, str):
+            return f"is {_what(v)}, not JSON text"
+        try:
+            value = json.loads(v)
+        except (ValueError, RecursionError):
+            return "is not JSON"
+        if nesting_depth(value) > MAX_DEPTH:
+            return f"nests more than {MAX_DEPTH} levels deep"
+        return shape(value)
+
+    return check
+
+
+def _table(v: Any) -> str | None:
+    return None if isinstance(v, dict) else f"holds {_what(v)}, not a JSON object"
+
+
+def _list_of(item: Callable[[Any], bool], what: str) -> Check:
+    def check(v: Any) -> str | None:
+        if not isinstance(v, list):
+            return f"holds {_what(v)}, not a list of {what}"
+        for i, x in enumerate(v):
+            if not item(x):
+                return f"item {i + 1} is {_what(x)}, not one of {what}"
+        return None
+
+    return check
+
+
+def _suite_meta(v: Any) -> str | None:
+    if not isinstance(v, dict):
+        return f"holds {_what(v)}, not a JSON object"
+    for key in ("name", "source", "text"):
+        if not isinstance(v.get(key), str):
+            return f"has no text {key!r}"
+    return None
+
+
+def _expected_key(k: Any) -> bool:
+    """A key ``[robot, method, variant, seed, hash]``."""
+    return (
+        isinstance(k, list)
+        and len(k) == 5
+        and all(isinstance(x, str) for x in (*k[:3], k[4]))
+        and _is_int(k[3])
+    )
+
+
+_TEXT, _INT, _NUMBER = _text, _integer, _number
+_KEY = {"robot": _TEXT, "method": _TEXT, "variant": _TEXT, "seed": _INT, "hash": _TEXT}
+_NUMBERS = _json(_list_of(_is_number, "numbers"))
+COLUMNS: dict[str, dict[str, Check]] = {
+    "cells": {
+        **_KEY,
+        "cell_id": _TEXT,
+        "kind": _TEXT,
+        "status": _TEXT,
+        "cell_json": _json(_table),
+        "train_json": _optional(_json(_table)),
+        "worker_json": _optional(_json(_table)),
+        "error": _optional(_TEXT),
+        "failure_json": _optional(_json(_table)),
+        "run_dir": _optional(_TEXT),
+        "wall_time_s": _optional(_NUMBER),
+        "finished_at": _NUMBER,
+        "session": _optional(_INT),
+    },
+    "evaluations": {
+        **_KEY,
+        "which": _TEXT,
+        "n": _INT,
+        "initial_states": _TEXT,
+        "scores": _NUMBERS,
+        "lengths": _json(_list_of(_is_int, "integers")),
+        "success": _json(_list_of(lambda x: isinstance(x, bool), "true or false")),
+        "summary_json": _json(_table),
+    },
+    "snapshots": {
+        **_KEY,
+        "episode": _INT,
+        "n": _INT,
+        "initial_states": _TEXT,
+        "score_mean": _NUMBER,
+        "score_std": _NUMBER,
+        "score_median": _NUMBER,
+        "success_rate": _optional(_NUMBER),
+        "scores": _NUMBERS,
+        "summary_json": _json(_table),
+    },
+    "sessions": {
+        "id": _INT,
+        "started_at": _NUMBER,
+        "finished_at": _optional(_NUMBER),
+        "status": _TEXT,
+        "suite": _TEXT,
+        "suite_text": _TEXT,
+        "command": _TEXT,
+        "backend": _TEXT,
+        "workers": _optional(_INT),
+        "source_hash": _TEXT,
+        "machine_json": _json(_table),
+        "cells_total": _optional(_INT),
+        "cells_run": _optional(_INT),
+        "cells_failed": _optional(_INT),
+    },
+}
+# The meta rows the runner writes (others are not read): JSON of these shapes.
+META: dict[str, Check] = {
+    "suite": _json(_suite_meta),
+    "notes": _json(_list_of(lambda x: isinstance(x, str), "strings")),
+    "expected_keys": _json(_list_of(_expected_key, "[robot, method, variant, seed, hash]")),
+}
+
+
+def check_records(conn: StoreConnection, path: Path, tables: set[str]) -> None:
+    """Refuse the store at ``path`` if any record does not have its shape.
+
+    Parameters
+    ----------
+    conn
+        The open connection (read-only or not: nothing is written).
+    path
+        The store file, for the message.
+    tables
+        The tables the file has (an older version lacks some).
+
+    Raises
+    ------
+    StoreError
+        The first damaged record: table, row, column and what is wrong, and how to recover.
+    """
+
+    def refuse(where: str, why: str) -> None:
+        raise StoreError(
+            f"result store {path} holds a damaged record ({where} {why}); {recovery_hint(path)}"
+        )
+
+    for table, columns in COLUMNS.items():
+        if table not in tables:
+            continue
+        rows = conn.execute(f"SELECT rowid AS _row, * FROM {table}").fetchall()
+        for row in rows:
+            names = row.keys()
+            for column, check in columns.items():
+                if column in names and (why := check(row[column])) is not None:
+                    refuse(f"{table} row {row['_row']}: {column}", why)
+            if table == "evaluations" and _is_int(row["n"]):
+                lengths = {len(json.loads(row[c])) for c in ("scores", "lengths", "success")}
+                if lengths != {row["n"]}:
+                    held = f"scores, lengths and success hold {sorted(lengths)} values"
+                    refuse(f"evaluations row {row['_row']}:", f"n = {row['n']} but the {held}")
+    for row in conn.execute("SELECT key, value FROM meta").fetchall():
+        check = META.get(row["key"]) if isinstance(row["key"], str) else None
+        if check is not None and (why := check(row["value"])) is not None:
+            refuse(f"meta {row['key']!r}:", why)
+
+
+def _what(v: Any) -> str:
+    """A value as a message names it: ``the text 'abc'``, ``a list``, ``null``."""
+    if v is None:
+        return "null"
+    if isinstance(v, str):
+        return f"the text {_short(v)}"
+    if isinstance(v, bytes):
+        return "a blob"
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)
+    if isinstance(v, bool | int | float):
+        return repr(v)
+    return f"a {type(v).__name__}"
+
+
+def _short(text: str, width: int = 30) -> str:
+    r = repr(text)
+    return r if len(r) <= width else r[: width - 4] + "...'"
