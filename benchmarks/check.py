@@ -48,13 +48,14 @@ from __future__ import annotations
 import math
 import operator
 import sys
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from benchmarks.results import collect, demonstrator_scale, seed_stability
+from benchmarks.suite import MAX_SUITE_BYTES, SuiteError, read_toml
 from benchmarks.tabular import text_table
+from rpcl.schema import SchemaError, check_values, dataclass_types
 
 SCORE_METRICS = ("mean", "median", "iqm", "iqm_low", "iqm_high", "min", "max")
 RATE_METRICS = ("win", "tie", "loss", "success_rate", "cap_share", "demo_cap_share")
@@ -123,18 +124,34 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
     if not path.is_file():
         raise CheckError(f"reference file {path} does not exist")
     try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CheckError(f"{path}: not valid TOML: {exc}") from exc
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CheckError(f"{path}: cannot read the reference file ({exc})") from None
+    if len(text) > MAX_SUITE_BYTES:  # a reference file is a suite's companion: same bound
+        raise CheckError(f"{path}: {len(text)} characters; at most {MAX_SUITE_BYTES}")
+    try:
+        data = read_toml(text, str(path), "reference file")
+    except SuiteError as exc:
+        raise CheckError(str(exc)) from None
     known = set(Expectation.__dataclass_fields__) - {"index"}
+    types = dataclass_types(Expectation, exclude=("index",))
+    blocks = data.get("expect") or []
+    if not isinstance(blocks, list) or not all(isinstance(b, dict) for b in blocks):
+        raise CheckError(f"{path}: expect = {_short(blocks)}: expected [[expect]] tables")
+    if not isinstance(data.get("meta") or {}, dict):
+        raise CheckError(f"{path}: meta = {_short(data['meta'])}: expected a [meta] table")
     out = []
-    for i, block in enumerate(data.get("expect") or [], start=1):
+    for i, block in enumerate(blocks, start=1):
         extra = sorted(set(block) - known)
         if extra:
             raise CheckError(f"{path}: expectation {i} has unknown key(s) {extra}")
         if "robot" not in block:
             raise CheckError(f"{path}: expectation {i} needs 'robot'")
-        e = Expectation(**block, index=i)
+        try:
+            typed = check_values(block, types, "key")
+        except SchemaError as exc:
+            raise CheckError(f"{path}: expectation {i}: {exc}") from None
+        e = Expectation(**typed, index=i)
         if e.metric not in METRICS:
             raise CheckError(f"{path}: expectation {i}: metric {e.metric!r}; choose {METRICS}")
         if e.policy not in POLICIES:
@@ -158,6 +175,11 @@ def load_reference(path: str | Path) -> tuple[dict[str, Any], list[Expectation]]
     if not out:
         raise CheckError(f"{path}: no [[expect]] blocks")
     return dict(data.get("meta") or {}), out
+
+
+def _short(value: Any) -> str:
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _metric(

@@ -174,11 +174,64 @@ _CHOICES = {
 }
 
 
+# The documented maxima of every integer setting (README, "The command line"): a value
+# beyond is refused before any work, never met as a failed allocation or a run without end.
+# Hidden layers: at most MAX_LAYERS of MAX_LAYER_WIDTH units (the paper's widest is 256).
+MAX_LAYER_WIDTH = 4096
+MAX_LAYERS = 8
+SIZE_MAXIMA: dict[str, int] = {
+    "episodes": 10_000_000,  # E; also e (min_episodes) and stop_patience
+    "min_episodes": 10_000_000,
+    "stop_patience": 10_000_000,
+    "reward_steps": 100_000,  # K (the walker's is 200)
+    "n_samples": 1_000_000,  # n <= N
+    "capacity": 1_000_000,  # N
+    "policy_epochs": 10_000,
+    "critic_epochs": 10_000,
+    "policy_minibatches": 10_000,
+    # the baselines' settings (rpcl.baselines)
+    "demo_episodes": 100_000,
+    "bins": 1_000,  # per axis of MaxEnt's grid: at most 10**6 cells
+    "model_samples": 10_000,
+}
+SIZE_MAXIMUM = 1_000_000  # any other integer setting (a batch, a horizon, a step count)
+MAX_SEED = 2**32 - 1  # training seeds are in [0, 2**32): --seed and a suite's seeds
+
+
+def size_problem(name: str, value: Any) -> str | None:
+    """Why the integer setting ``name = value`` is beyond its documented maximum, or None.
+
+    ``*_hidden`` settings are layer sizes (:data:`MAX_LAYERS` layers of at most
+    :data:`MAX_LAYER_WIDTH`); any other integer, or tuple of integers, is bounded by
+    :data:`SIZE_MAXIMA` (:data:`SIZE_MAXIMUM` for a name it does not list). Values that are
+    not integers are left to the type checks.
+    """
+    values = value if isinstance(value, tuple | list) else (value,)
+    ints = [v for v in values if isinstance(v, int) and not isinstance(v, bool)]
+    if len(ints) != len(values) or not ints:
+        return None
+    if name.endswith("_hidden"):
+        if len(ints) > MAX_LAYERS:
+            return f"at most {MAX_LAYERS} hidden layers"
+        top = MAX_LAYER_WIDTH
+        what = "units per layer"
+    else:
+        top = SIZE_MAXIMA.get(name, SIZE_MAXIMUM)
+        what = ""
+    if max(ints) > top:
+        return f"must be at most {top}{' ' + what if what else ''} (the documented maximum)"
+    return None
+
+
 def validate(c: RPCLConfig) -> None:
     """Raise :class:`ConfigError` naming the first out-of-range hyper-parameter."""
 
     def bad(name: str, why: str) -> None:
-        raise ConfigError(f"hyper-parameter {name}={getattr(c, name)!r}: {why}")
+        raise ConfigError(f"hyper-parameter {name}={_short(repr(getattr(c, name)))}: {why}")
+
+    for f in dataclasses.fields(c):  # sizes first: nothing below allocates or loops on them
+        if (why := size_problem(f.name, getattr(c, f.name))) is not None:
+            bad(f.name, why)
 
     if not 0.0 <= c.rho < 1.0:
         bad("rho", "ρ must be in [0, 1)")
@@ -237,6 +290,10 @@ def validate(c: RPCLConfig) -> None:
     for name, allowed in _CHOICES.items():
         if getattr(c, name) not in allowed:
             bad(name, f"choose one of {list(allowed)}")
+
+
+def _short(text: str, width: int = 60) -> str:
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 # The paper's settings per robot (Section 4; docs/protocol.md). Drone: e and E are not

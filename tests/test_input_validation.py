@@ -4,14 +4,17 @@ parameters; the first problem as file, key, value and why; exit 2; ``--out`` unt
 from __future__ import annotations
 
 import json
+import time
+from datetime import timedelta
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmarks.suite import SuiteError, expand, parse_suite
-from robots import RobotError
+from robots import RobotError, load_task
 from rpcl.config import PAPER_LITERAL, ConfigError, make_config, parse_overrides
 from rpcl.schema import SchemaError, parse_assignments, parse_text
 
@@ -396,3 +399,182 @@ def test_unreadable_suite_files(tmp_path, run_cli):
         rc, _, err = run_cli("bench", "--preset", path, "--out", tmp_path / "out")
         assert rc == 2 and message in err and str(path) in err
     assert not (tmp_path / "out").exists()
+
+
+# -- depth and size limits (each refused in one line before any work) -----------------------
+def _nested(depth: int, kind: str) -> str:
+    """A TOML value nested ``depth`` arrays, inline tables or both (alternating) deep."""
+    opens, closes = [], []
+    for i in range(depth):
+        table = kind == "table" or (kind == "mixed" and i % 2)
+        opens.append("{ a = " if table else "[")
+        closes.append(" }" if table else "]")
+    return "".join(opens) + "1" + "".join(reversed(closes))
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (("seeds = [0]", "seeds = " + _nested(5000, "array")), "nested more than 64 arrays"),
+        (("seeds = [0]", "x = " + _nested(5000, "table")), "nested more than 64 arrays"),
+        (("episodes = 3", "episodes = 99999999999999999999"), "must be at most 10000000"),
+        (("[[group]]", "[[group]]\nepisodes = 10000001"), "at most 10000000 episodes"),
+        (("seeds = [0]", "seeds = [4294967296]"), "seeds must be in [0, 4294967295]"),
+        (("seeds = [0]", f"seeds = {list(range(1001))}"), "at most 1000 seeds"),
+        (("seeds = [0]", "workers = 1000000000000000000000000000000"), "must be at most 1024"),
+        (("episodes = 3", "overrides = { policy_hidden = [1000000000000] }"), "at most 4096"),
+        (("episodes = 3", "overrides = { reward_steps = 1000000000000 }"), "at most 100000"),
+        (("episodes = 3", "overrides = { demo_episodes = 1000000000000 }",
+          'methods = ["rpcl"]', 'methods = ["bc"]'), "demo_episodes=1000000000000: must be at"),
+        (
+            ("[[group]]", "[variants]\n" + "\n".join(f"v{i} = {{}}" for i in range(1001))
+             + "\n[[group]]"),
+            "1001 variants; a suite defines at most 1000",
+        ),
+        (
+            ("seeds = [0]", f"seeds = {list(range(1000))}",
+             "[[group]]", "[variants]\n" + "\n".join(f"v{i} = {{}}" for i in range(30))
+             + "\n[[group]]\nvariants = " + json.dumps([f"v{i}" for i in range(30)])),
+            "the groups ask for 30000 training cells",
+        ),
+        (("seeds = [0]", "seeds = [0]\n#" + "x" * 1_000_000), "a suite file holds at most"),
+    ],
+)  # fmt: skip
+def test_depth_and_size_limits_of_a_suite(tmp_path, run_cli, edit, message):
+    text = GOOD
+    for old, new in zip(edit[::2], edit[1::2], strict=True):
+        text = text.replace(old, new)
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    start = time.perf_counter()
+    rc, _, err = run_cli("bench", "--preset", path, "--out", out)
+    assert rc == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1 and str(path) in err
+    assert not out.exists()
+    assert time.perf_counter() - start < 30  # refused before any work (316 s before)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("expect = 5\n", "expect = 5: expected [[expect]] tables"),
+        ("meta = 5\n[[expect]]\nrobot = 'cartpole'\n", "meta = 5: expected a [meta] table"),
+        ("x = " + _nested(5000, "array") + "\n", "nested more than 64 arrays or tables"),
+        ("x = " + _nested(5000, "table") + "\n", "nested more than 64 arrays or tables"),
+        ("[[expect]]\nrobot = 'cartpole'\nop = '>='\nvalue = 'x'\n",
+         "expectation 1: key value='x': expected a finite number"),
+        ("[[expect]]\nrobot = 1\n", "expectation 1: key robot=1: expected a string"),
+    ],
+)  # fmt: skip
+def test_a_malformed_reference_file_is_one_line(tmp_path, run_cli, text, message):
+    from tests.helpers import fake_store
+
+    ref = tmp_path / "ref.toml"
+    ref.write_text(text)
+    fake_store(tmp_path / "out", [np.ones(10)])
+    rc, _, err = run_cli("bench", "check", "--against", ref, "--out", tmp_path / "out")
+    assert rc == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "policy_hidden=[1000000000000]"], "policy_hidden=(1000000000000,): must be"),
+        (["--set", "reward_hidden=[1000000000000]"], "at most 4096 units per layer"),
+        (["--set", "critic_hidden=[1000000000000]"], "at most 4096 units per layer"),
+        (["--set", "policy_hidden=[8,8,8,8,8,8,8,8,8]"], "at most 8 hidden layers"),
+        (["--set", "reward_steps=1000000000000"], "reward_steps=1000000000000: must be at most"),
+        (["--episodes", "100000000000000000000"], "episodes=100000000000000000000: must be"),
+        (["--method", "bc", "--set", "demo_episodes=1000000000000"], "must be at most 100000"),
+    ],
+)
+def test_sizes_have_a_documented_maximum(tmp_path, run_cli, args, message):
+    out = tmp_path / "run"
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--out", out, *args)
+    assert rc == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_checkpoint_config_beyond_a_size_is_refused(tmp_path, cartpole):
+    import torch
+
+    from rpcl.checkpoint import FORMAT, FORMAT_VERSION, CheckpointError, load_policy
+
+    path = tmp_path / "wide.pt"
+    torch.save({"format": FORMAT, "format_version": FORMAT_VERSION,
+                "learner": {"task": "cartpole", "config": {"policy_hidden": [10**12]},
+                            "policy": {}}}, path)  # fmt: skip
+    with pytest.raises(CheckpointError, match=r"policy_hidden=.*at most 4096"):
+        load_policy(path, cartpole)
+
+
+# -- the fuzz of depth and size: nesting to 10 000 levels, integers to 10**30 -------------
+# Bounded in CI: a fixed number of derandomized examples, each within the deadline.
+_LIMITS = settings(max_examples=150, deadline=timedelta(seconds=5))
+
+
+def _integer_fields() -> list[str]:
+    from benchmarks.suite import override_types
+
+    return sorted(k for k, t in override_types().items()
+                  if t is int or t == tuple[int, ...])  # fmt: skip
+
+
+@_LIMITS
+@given(
+    slot=st.sampled_from(_SLOTS),
+    depth=st.integers(1, 10_000),
+    kind=st.sampled_from(["array", "table", "mixed"]),
+)
+def test_fuzz_suite_nesting(slot, depth, kind):
+    text = FUZZ_SUITE.replace(slot, f"{slot.split(' = ')[0]} = {_nested(depth, kind)}")
+    try:
+        expand(parse_suite(text))
+    except SuiteError as exc:
+        assert "\n" not in str(exc)
+
+
+@_LIMITS
+@given(depth=st.integers(1, 10_000), kind=st.sampled_from(["array", "table", "mixed"]))
+def test_fuzz_reference_nesting(tmp_path, depth, kind):
+    from benchmarks.check import CheckError, load_reference
+
+    ref = tmp_path / "ref.toml"
+    ref.write_text(f"[[expect]]\nrobot = 'cartpole'\nop = '>='\nvalue = {_nested(depth, kind)}\n")
+    with pytest.raises(CheckError):
+        load_reference(ref)
+
+
+@_LIMITS
+@given(
+    key=st.sampled_from(_integer_fields()),
+    value=st.integers(-(10**30), 10**30) | st.integers(-3, 3000),
+    as_list=st.booleans(),
+    method=st.sampled_from(["rpcl", "bc", "gail", "max-margin", "maxent"]),
+)
+def test_fuzz_integer_fields_to_1e30(key, value, as_list, method):
+    """Every integer field, in --set and in a suite: refused in one line or within its
+    documented maximum (never a crash, an allocation or a run without end)."""
+    from rpcl.baselines import baseline_config
+    from rpcl.baselines import parse_overrides as method_overrides
+    from rpcl.config import size_problem
+
+    written = json.dumps([value] if as_list else value)
+    try:
+        values = method_overrides(method, [f"{key}={written}"])
+        if method == "rpcl":
+            make_config(values)
+        else:
+            baseline_config(load_task("mountaincar" if method == "maxent" else "cartpole"),
+                            method, values)  # fmt: skip
+    except RobotError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert size_problem(key, values.get(key)) is None
+    text = FUZZ_SUITE.replace("reward_steps = 1", f"{key} = {written}")
+    try:
+        expand(parse_suite(text))
+    except RobotError as exc:
+        assert "\n" not in str(exc)

@@ -59,9 +59,17 @@ beside the final policy (the experimenter's selection; every other table and the
 report the final policy). The option enters a cell's key only when on: turning it on runs
 the cells again (a stored cell without an early-stopped result is never reported with
 one), and a cell of two groups has it when either asks for it.
+
+Limits (each refused in one line, before any work): a suite file of at most
+:data:`MAX_SUITE_BYTES` characters, nested at most :data:`rpcl.schema.MAX_DEPTH` arrays or
+tables deep, :data:`MAX_VARIANTS` variants, :data:`MAX_SEEDS` seeds (each in
+``[0, 2**32)``), :data:`MAX_WORKERS` workers, E at most ``rpcl.config.SIZE_MAXIMA
+["episodes"]``, and :data:`MAX_CELLS` training cells asked for (robots x methods x variants
+x seeds, before the methods that do not apply are skipped).
 """
 
 from benchmarks.suite.expand import (
+    MAX_CELLS,
     available_methods,
     expand,
     method_supports,
@@ -83,16 +91,26 @@ from benchmarks.suite.model import (
     source_hash,
 )
 from benchmarks.suite.parse import (
+    MAX_SEEDS,
+    MAX_SUITE_BYTES,
+    MAX_VARIANTS,
+    MAX_WORKERS,
     load_suite,
     override_types,
     parse_suite,
     preset_names,
+    read_toml,
     resolve_preset,
 )
 
 __all__ = [
     "DEFAULT_VARIANT",
     "DEMONSTRATOR_PREFIX",
+    "MAX_CELLS",
+    "MAX_SEEDS",
+    "MAX_SUITE_BYTES",
+    "MAX_VARIANTS",
+    "MAX_WORKERS",
     "PRESET_DIR",
     "SOURCE_PACKAGES",
     "Cell",
@@ -108,6 +126,7 @@ __all__ = [
     "override_types",
     "parse_suite",
     "preset_names",
+    "read_toml",
     "resolve_names",
     "resolve_preset",
     "robot_entry",

@@ -17,6 +17,8 @@ from benchmarks.suite.model import (
 )
 from robots import RobotError
 
+MAX_CELLS = 20_000  # training cells one suite asks for (benchmarks/README.md); paper: 720
+
 
 @cache
 def _registered_tasks() -> tuple[str, ...]:
@@ -77,6 +79,16 @@ def expand(suite: Suite) -> Expansion:
     """
     from rpcl.train import build_config
 
+    # The cells the groups ask for before any is skipped: a bound checked before the
+    # (costly) resolution of each configuration, so a huge suite is refused at once.
+    asked = len(suite.robots) * sum(
+        len(g.methods) * len(g.variants) * len(g.seeds or suite.seeds) for g in suite.groups
+    )
+    if asked > MAX_CELLS:
+        raise SuiteError(
+            f"{suite.source}: the groups ask for {asked} training cells (robots x methods x "
+            f"variants x seeds); a suite runs at most {MAX_CELLS}"
+        )
     notes: list[str] = []
     cells: list[Cell] = []
     tasks = resolve_names(suite)

@@ -17,7 +17,15 @@ from benchmarks.suite.model import (
     Suite,
     SuiteError,
 )
-from rpcl.schema import SchemaError, check_value
+from rpcl.config import MAX_SEED, SIZE_MAXIMA
+from rpcl.schema import MAX_DEPTH, SchemaError, check_value, nesting_depth
+
+# The documented limits of a suite file (benchmarks/README.md), each refused in one line
+# before any work: its size, how many variants, seeds and workers it names.
+MAX_SUITE_BYTES = 1_000_000  # the largest preset is ~6 KB
+MAX_VARIANTS = 1_000
+MAX_SEEDS = 1_000
+MAX_WORKERS = 1_024
 
 
 def preset_names() -> list[str]:
@@ -174,6 +182,15 @@ def _at_least_1(x: int) -> str | None:
     return None if x >= 1 else "must be at least 1"
 
 
+def _episodes(x: int) -> str | None:
+    top = SIZE_MAXIMA["episodes"]
+    return _at_least_1(x) or (None if x <= top else f"must be at most {top} (E's maximum)")
+
+
+def _workers(x: int) -> str | None:
+    return _at_least_1(x) or (None if x <= MAX_WORKERS else f"must be at most {MAX_WORKERS}")
+
+
 def _eval_size(x: int) -> str | None:
     from robots import EVALUATION_SIZE
 
@@ -187,13 +204,38 @@ def _seeds(xs: tuple[int, ...]) -> str | None:
         return "seeds must be a non-empty list of distinct integers"
     if len(set(xs)) != len(xs):
         return "seeds must be distinct"
-    if min(xs) < 0:
-        return "seeds must be >= 0"
+    if min(xs) < 0 or max(xs) > MAX_SEED:
+        return f"seeds must be in [0, {MAX_SEED}]"
+    if len(xs) > MAX_SEEDS:
+        return f"at most {MAX_SEEDS} seeds"
     return None
 
 
 def _non_empty(xs: tuple[Any, ...]) -> str | None:
     return None if xs else "must not be empty"
+
+
+def read_toml(text: str, source: str, what: str) -> dict[str, Any]:
+    """The TOML ``text`` of ``source`` (a suite or ``--against`` file), nested at most
+    :data:`rpcl.schema.MAX_DEPTH` levels deep.
+
+    Raises
+    ------
+    SuiteError
+        Not TOML, or nested deeper (one line, before the recursive parser runs out of stack).
+    """
+    too_deep = SuiteError(
+        f"{source}: nested more than {MAX_DEPTH} arrays or tables deep; a {what} nests a few"
+    )
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SuiteError(f"{source}: not valid TOML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise too_deep from None
+    if nesting_depth(data) > MAX_DEPTH:
+        raise too_deep
+    return data
 
 
 def override_types() -> dict[str, Any]:
@@ -220,16 +262,23 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
     SuiteError
         The first problem, as ``file: key = value: why``.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SuiteError(f"{source}: not valid TOML: {exc}") from exc
+    if len(text) > MAX_SUITE_BYTES:
+        raise SuiteError(
+            f"{source}: {len(text)} characters; a suite file holds at most {MAX_SUITE_BYTES}"
+        )
+    data = read_toml(text, source, "suite file")
     r = _Reader(source)
     for key in data:
         if key not in _TOP_KEYS:
             raise r.fail(key, data[key], f"unknown top-level key; known: {', '.join(_TOP_KEYS)}")
     variants: dict[str, dict[str, Any]] = {DEFAULT_VARIANT: {}}
-    for name, overrides in r.table(data.get("variants", {}), "variants").items():
+    variant_tables = r.table(data.get("variants", {}), "variants")
+    if len(variant_tables) > MAX_VARIANTS:
+        raise SuiteError(
+            f"{source}: variants: {len(variant_tables)} variants; a suite defines at most "
+            f"{MAX_VARIANTS}"
+        )
+    for name, overrides in variant_tables.items():
         variants[name] = r.overrides(overrides, f"variants.{name}")
     groups = []
     group_tables = r.get(data, "group", list[dict[str, Any]], "", [])
@@ -250,16 +299,14 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         g_seeds = r.get(g, "seeds", tuple[int, ...], where, check=_seeds)
         g_eps = g.get("episodes")
         if g_eps is not None and g_eps != "default":
-            ok = (isinstance(g_eps, int) and not isinstance(g_eps, bool) and g_eps >= 1) or (
-                isinstance(g_eps, dict)
-                and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1
-                        for v in g_eps.values())
-            )  # fmt: skip
-            if not ok:
+            counts = list(g_eps.values()) if isinstance(g_eps, dict) else [g_eps]
+            if not all(isinstance(v, int) and not isinstance(v, bool) and _episodes(v) is None
+                       for v in counts):  # fmt: skip
                 raise r.fail(
                     f"{where}episodes",
                     g_eps,
-                    'episodes must be a positive int, a table {task = int} or "default"',
+                    'episodes must be a positive int, a table {task = int} or "default" '
+                    f"(at most {SIZE_MAXIMA['episodes']} episodes)",
                 )
         g_robots = r.get(g, "robots", tuple[str, ...], where, check=_non_empty)
         g_early = r.get(g, "early_stop", bool, where)
@@ -283,7 +330,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
                 task=task,
                 demonstrator=demonstrator,
                 demonstrators=demos,
-                episodes=r.get(t, "episodes", int, where, check=_at_least_1),
+                episodes=r.get(t, "episodes", int, where, check=_episodes),
                 overrides=r.overrides(t.get("overrides", {}), f"{where}overrides"),
                 methods=r.get(t, "methods", tuple[str, ...], where),
                 eval_states=r.get(t, "eval_states", int, where, check=_eval_size),
@@ -313,7 +360,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         checkpoint_every_s=r.get(data, "checkpoint_every_s", float, "", 60.0, _positive),
         early_stop=r.get(data, "early_stop", bool, "", False),
         verdict_variant=verdict_variant,
-        workers=r.get(data, "workers", int, "", None, _at_least_1),
+        workers=r.get(data, "workers", int, "", None, _workers),
         source=source,
         text=text,
     )

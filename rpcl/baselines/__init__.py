@@ -34,7 +34,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from robots import RobotError, Task
-from rpcl.config import ConfigError, RPCLConfig, default_config
+from rpcl.config import ConfigError, RPCLConfig, default_config, size_problem
 from rpcl.config import parse_overrides as parse_config_overrides
 from rpcl.demonstrations import (
     DemonstrationSet,
@@ -96,6 +96,9 @@ class BaselineConfig:
 
     def validate(self) -> None:
         """Raise :class:`rpcl.config.ConfigError` naming the first bad setting."""
+        for f in fields(self):  # every integer setting within its documented maximum
+            if (why := size_problem(f.name, getattr(self, f.name))) is not None:
+                self.bad(f.name, why)
         if self.demo_episodes < 1:
             self.bad("demo_episodes", "need at least one demonstration episode")
 
