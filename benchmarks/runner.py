@@ -189,6 +189,13 @@ def run_suite(
     out = Path(out)
     # Everything that can refuse the run does so before --out is touched: the suite (every
     # name resolved, every configuration valid), the store's integrity, the lock.
+    for place in (out, *out.parents):  # the nearest existing one must be a directory
+        if place.exists():
+            if not place.is_dir():
+                raise RobotError(
+                    f"--out {out}: {place} is a file, not a directory; give a results directory"
+                )
+            break
     expansion = expand(suite)
     if backend not in ("local", "ray"):
         raise RobotError(f"unknown backend {backend!r}; choose local or ray")

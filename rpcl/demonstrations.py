@@ -387,6 +387,41 @@ def _offsets(
     return a
 
 
+def _actions_problem(actions: list[np.ndarray], spec: Any) -> str | None:
+    """Why recorded ``actions`` are not actions of the space ``spec`` (None when they are).
+
+    Discrete: integers in ``[0, n)``, one per step. Continuous: finite vectors of the
+    space's dimension (not clipped: a demonstrator's action is recorded as it asked, and
+    the task clips it to its bounds when it steps).
+    """
+    for i, act in enumerate(actions):
+        where = f"the actions of episode {i + 1}"
+        if spec.discrete:
+            if act.ndim != 1:
+                return f"{where} have shape {act.shape}; a discrete task takes one per step"
+            integral = act.dtype.kind in "iub" or (
+                act.dtype.kind == "f" and bool(np.all(np.isfinite(act) & (act == np.round(act))))
+            )
+            if not integral:
+                bad = act[~(np.isfinite(act) & (act == np.round(act)))][0]
+                return (
+                    f"{where} hold {bad.item()!r}, not an action index (integers in [0, {spec.n}))"
+                )
+            outside = act[(act < 0) | (act >= spec.n)]
+            if len(outside):
+                return (
+                    f"{where} hold {outside[0].item()!r}, outside the task's {spec.n} actions "
+                    f"[0, {spec.n})"
+                )
+        else:
+            dim = spec.shape[0]
+            if act.ndim != 2 or act.shape[1] != dim:
+                return f"{where} have shape {act.shape}; the task takes vectors of {dim}"
+            if not np.all(np.isfinite(act)):
+                return f"{where} are not all finite (NaN or inf)"
+    return None
+
+
 def demonstration_provenance(path: str | Path, task: Task) -> dict[str, Any]:
     """What a run records of the demonstration file it learns from (checked on load).
 
@@ -514,7 +549,8 @@ def load_demonstrations(
     Raises
     ------
     robots.RobotError
-        The file is missing or malformed, or a field differs; the message names the field.
+        The file is missing or malformed, a field differs (the message names the field),
+        or, given a :class:`robots.Task`, its actions are not of the task's action space.
     """
     demos = DemonstrationSet.load(path)
 
@@ -541,6 +577,9 @@ def load_demonstrations(
         raise mismatch("params", demos.params, _normalise(params))
     if initial_states is not None and demos.initial_states_hash != initial_states:
         raise mismatch("initial_states", demos.initial_states_hash, initial_states)
+    if task is not None and not isinstance(task, str) and demos.actions is not None:
+        if (why := _actions_problem(demos.actions, task.action_spec)) is not None:
+            raise DemonstrationError(f"{path}: {why}")
     if (
         task is not None
         and not isinstance(task, str)

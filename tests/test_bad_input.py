@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -129,3 +131,40 @@ def test_cli_unwritable_json_fails_before_evaluating(run_cli, tmp_path):
         "eval", "cartpole", "--policy", "lqr", "--json", tmp_path / "no" / "r.json"
     )
     assert rc == 2 and "does not exist" in err and out == ""
+
+
+# -- paths: results stay under results/, --out must be a directory ---------------------------
+_TINY = """
+name = "NAME"
+seeds = [0]
+eval_states = 3
+[[robot]]
+task = "cartpole"
+demonstrator = "lqr"
+methods = []
+"""
+
+
+@pytest.mark.parametrize("name", ["../../esc", "a/b", "..", ".", "/abs", "x\\ny", ""])
+def test_a_suite_name_that_is_no_folder_name_is_refused(run_cli, tmp_path, monkeypatch, name):
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)  # run without --out from a subfolder
+    suite = work / "s.toml"
+    suite.write_text(_TINY.replace('"NAME"', json.dumps(name)))
+    rc, _, err = run_cli("bench", "--preset", suite)
+    assert rc == 2, err
+    assert "a suite name is a folder name under results/" in err
+    assert len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a", "b", "s.toml"]  # nothing made
+
+
+@pytest.mark.parametrize("where", ["file", "file/sub"])
+def test_bench_out_under_a_file_is_bad_input(run_cli, tmp_path, where):
+    (tmp_path / "file").write_text("mine")
+    suite = tmp_path / "s.toml"
+    suite.write_text(_TINY.replace("NAME", "tiny"))
+    rc, _, err = run_cli("bench", "--preset", suite, "--out", tmp_path / where)
+    assert rc == 2, err  # as `rpcl train --out FILE`
+    assert f"{tmp_path / 'file'} is a file, not a directory" in err
+    assert (tmp_path / "file").read_text() == "mine"

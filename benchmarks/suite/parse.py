@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -187,6 +188,17 @@ def _episodes(x: int) -> str | None:
     return _at_least_1(x) or (None if x <= top else f"must be at most {top} (E's maximum)")
 
 
+def _folder_name(name: str) -> str | None:
+    """Why ``name`` cannot be the folder ``results/<name>`` (None when it can): the suite's
+    results stay under ``results/``, never in a folder a path in the name points to."""
+    if _FOLDER_NAME.fullmatch(name) and name not in (".", ".."):
+        return None
+    return "a suite name is a folder name under results/: letters, digits, '.', '_', '-'"
+
+
+_FOLDER_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
+
+
 def _workers(x: int) -> str | None:
     return _at_least_1(x) or (None if x <= MAX_WORKERS else f"must be at most {MAX_WORKERS}")
 
@@ -349,8 +361,11 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         raise r.fail(
             "verdict_variant", verdict_variant, f"no such variant; the suite's: {sorted(variants)}"
         )
+    name = r.get(data, "name", str, "", None, _folder_name) or Path(source).stem
+    if (why := _folder_name(name)) is not None:  # a file name that is no folder name
+        raise r.fail("name (the file's stem)", name, why)
     return Suite(
-        name=r.get(data, "name", str, "", None) or Path(source).stem,
+        name=name,
         description=r.get(data, "description", str, "", ""),
         robots=robots,
         groups=groups,

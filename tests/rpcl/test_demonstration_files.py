@@ -223,3 +223,45 @@ def test_a_pickle_in_a_demonstration_file_is_never_loaded(tmp_path, demo_file):
     path.write_bytes(b"\x80\x04junk")
     with pytest.raises(DemonstrationError, match=r"not an \.npz archive"):
         load_demonstrations(path)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (7, "hold 7, outside the task's 2 actions [0, 2)"),
+        (-1, "hold -1, outside the task's 2 actions [0, 2)"),
+        (np.nan, "hold nan, not an action index (integers in [0, 2))"),
+        (0.5, "hold 0.5, not an action index"),
+    ],
+)
+def test_actions_outside_the_action_space_are_refused_at_load(
+    tmp_path, run_cli, demo_file, actions, message
+):
+    acts = _arrays(demo_file)["actions"]
+    bad = np.full(acts.shape, actions, dtype=acts.dtype if float(actions).is_integer() else float)
+    path = _rewrite(demo_file, tmp_path / "bad.npz", actions=bad)
+    out = tmp_path / "run"
+    rc, _, err = run_cli("train", "cartpole", "--method", "bc", "--demonstrator", "lqr",
+                         "--set", f"demo_file={path}", "--episodes", 2, "--out", out)  # fmt: skip
+    assert rc == 2, err
+    assert f"{path}: the actions of episode 1 {message}" in err
+    assert len(err.strip().splitlines()) == 1  # no tensor dump
+    assert not out.exists()  # no config.json, no curve.csv
+
+
+def test_continuous_actions_of_the_wrong_size_or_not_finite(tmp_path, cartpole_continuous):
+    from controllers import load_demonstrator
+
+    task = cartpole_continuous
+    policy = load_demonstrator("lqr", task)
+    demos = record_demonstrations(task, policy, training_initial_states(task, 1, 0), name="lqr",
+                                  params=policy.params())  # fmt: skip
+    good = demos.save(tmp_path / "c.npz")
+    assert load_demonstrations(good, task=task).actions is not None  # unclipped is fine
+    acts = _arrays(good)["actions"]
+    for bad, message in ((np.full_like(acts, np.inf), "are not all finite"),
+                         (np.zeros((len(acts), 3)), "the task takes vectors of 1")):  # fmt: skip
+        path = _rewrite(good, tmp_path / "bad.npz", actions=bad)
+        with pytest.raises(DemonstrationError, match="the actions of episode 1") as err:
+            load_demonstrations(path, task=task)
+        assert message in str(err.value) and str(path) in str(err.value)
