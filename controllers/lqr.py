@@ -11,6 +11,7 @@ leaves headroom. :func:`linearize_upright` is the cart-pole's linearisation abou
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import control
@@ -74,7 +75,13 @@ class LQR(Demonstrator):
         self.Ad, self.Bd = lin.Ad, lin.Bd
         try:
             Q, R = np.diag(self.q_weights), np.diag(self.r_weights)
-            K, _, _ = control.dlqr(self.Ad, self.Bd, Q, R)
+            # Weights near the float range (q = 1e308) overflow inside the solver: its
+            # NumPy warnings would precede the one-line error below, which says it all.
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                K, _, _ = control.dlqr(self.Ad, self.Bd, Q, R)
+            if not np.all(np.isfinite(K)):
+                raise ValueError("the gain is not finite")
         except Exception as exc:  # e.g. a Q that leaves an unstable mode unobserved
             raise RobotError(
                 f"lqr: {task.task_id}: the Riccati equation has no solution: {exc}"

@@ -21,6 +21,7 @@ which solves the same :class:`CondensedQP` on its free-flyer error model along a
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -30,6 +31,8 @@ import scipy.linalg
 from controllers.base import Demonstrator
 from controllers.linear import linearize, regulator_weights
 from robots import RobotError, Task
+
+MAX_HORIZON = 1000  # MPC prediction steps: the condensed QP is (N nu)^2; the default is 20
 
 
 class SolveLog:
@@ -105,13 +108,22 @@ class CondensedQP(SolveLog):
         solver: str = "daqp",
         name: str = "mpc",
     ) -> None:
-        if horizon < 1:
-            raise RobotError(f"mpc: the horizon must be at least one step, got {horizon}")
+        if not 1 <= horizon <= MAX_HORIZON:
+            raise RobotError(f"mpc: the horizon must be in [1, {MAX_HORIZON}] steps, got {horizon}")
         N = self.horizon = int(horizon)
         nx, nu = B.shape
         self.nx, self.nu = nx, nu
         self.solver_name = solver
-        P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+        try:
+            # Weights near the float range (q = 1e308) overflow inside the solver: its
+            # NumPy warnings would precede the one-line error, which says it all.
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+            if not np.all(np.isfinite(P)):
+                raise ValueError("the cost-to-go is not finite")
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise RobotError(f"{name}: the Riccati equation has no solution: {exc}") from None
         # Condensed prediction: X = Φ x0 + Γ U with X = (x_1..x_N), U = (u_0..u_{N-1}).
         Phi = np.zeros((N * nx, nx))
         Gamma = np.zeros((N * nx, N * nu))

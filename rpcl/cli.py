@@ -72,6 +72,19 @@ def _positive_int(text: str) -> int:
     return n
 
 
+def _seed(text: str) -> int:
+    """A training seed: an integer in ``[0, rpcl.config.MAX_SEED]`` (argparse names --seed)."""
+    from rpcl.config import MAX_SEED
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= n <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be in [0, {MAX_SEED}], got {n}")
+    return n
+
+
 def _check_output_file(path: str | Path, what: str) -> Path:
     """Fail before the work, not after it, when an output cannot be written."""
     path = Path(path)
@@ -488,7 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, required=True, metavar="N")
     p.add_argument("--out", required=True, metavar="FILE", help="the .npz file to write")
     p.add_argument(
-        "--seed", type=int, default=0, metavar="S", help="training seed (task.training_rng)"
+        "--seed", type=_seed, default=0, metavar="S", help="training seed (task.training_rng)"
     )
     p.add_argument("--no-actions", action="store_true", help="keep states only")
     _add_set(p, "demonstrator parameter")
@@ -504,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the demonstrator learned from (methods using the env reward need none)",
     )
     p.add_argument("--method", default="rpcl", metavar="METHOD", help="default: rpcl")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--seed", type=_seed, default=0, metavar="S", help="in [0, 2**32)")
     p.add_argument(
         "--episodes", type=_positive_int, default=None, metavar="E", help="training episodes"
     )

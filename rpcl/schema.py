@@ -316,13 +316,13 @@ def parse_assignments(
         key = key.strip()
         if not sep or not key:
             raise SchemaError(f"{flag} expects key=value, got {pair!r}")
-        _check_known(key, types_, f"{flag} {_short(key)}: unknown {what}")
+        _check_known(key, types_, f"{flag} {_short(_printable(key))}: unknown {what}")
         if key in out:
             raise SchemaError(f"{flag} {key} is given twice")
         try:
             out[key] = parse_text(raw, types_[key])
         except SchemaError as exc:
-            raise SchemaError(f"{flag} {key}={_short(raw.strip())}: {exc}") from None
+            raise SchemaError(f"{flag} {key}={_short(_printable(raw.strip()))}: {exc}") from None
     return out
 
 
@@ -330,6 +330,12 @@ def _check_known(key: str, types_: Mapping[str, Any], unknown: str) -> None:
     """The one unknown-key check: ``unknown`` and the known keys when ``key`` is not one."""
     if key not in types_:
         raise SchemaError(f"{unknown}; known: {', '.join(sorted(types_)) or 'none'}")
+
+
+def _printable(text: str) -> str:
+    """``text`` as written where it prints on one line, else its escaped repr (a newline in
+    a key or value would split the one-line message)."""
+    return text if text.isprintable() else repr(text)
 
 
 def _short(text: str, width: int = 60) -> str:

@@ -168,3 +168,44 @@ def test_bench_out_under_a_file_is_bad_input(run_cli, tmp_path, where):
     assert rc == 2, err  # as `rpcl train --out FILE`
     assert f"{tmp_path / 'file'} is a file, not a directory" in err
     assert (tmp_path / "file").read_text() == "mine"
+
+
+# -- one line ------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["eval", "cartpole", "--policy", "lqr", "--episodes", "1", "--set",
+          "q_weights=[1e308,1e308,1e308,1e308]"], "lqr: cartpole: the Riccati equation has no"),
+        (["train", "cartpole", "--demonstrator", "lqr", "--set", "rh\no=1"],
+         "--set 'rh\\no': unknown hyper-parameter"),
+        (["train", "cartpole", "--demonstrator", "lqr", "--set", "stop=a\nb"],
+         "stop='a\\nb': choose one of"),
+    ],
+)  # fmt: skip
+def test_one_line_and_no_warning_before_it(run_cli, tmp_path, argv, message):
+    rc, _, err = run_cli(*argv, *(["--out", tmp_path / "o"] if argv[0] == "train" else []))
+    assert rc == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1 and "warning" not in err
+
+
+def test_mpc_with_weights_beyond_the_float_range_is_one_line(run_cli):
+    rc, _, err = run_cli("eval", "cartpole-continuous", "--policy", "mpc", "--episodes", 1,
+                         "--set", "q_weights=[1e308,1e308,1e308,1e308]")  # fmt: skip
+    assert rc == 2 and "the Riccati equation has no solution" in err, err
+    assert len(err.strip().splitlines()) == 1 and "warning" not in err
+    rc, _, err = run_cli("eval", "cartpole-continuous", "--policy", "mpc", "--episodes", 1,
+                         "--set", "horizon=1000000000000000")  # fmt: skip
+    assert rc == 2 and "the horizon must be in [1, 1000] steps" in err
+
+
+@pytest.mark.parametrize("seed", ["18446744073709551616", "-1", "4294967296"])
+@pytest.mark.parametrize("command", ["train", "record"])
+def test_a_seed_out_of_range_names_seed(run_cli, tmp_path, seed, command):
+    argv = [command, "cartpole", "--demonstrator", "lqr", "--seed", seed]
+    argv += ["--episodes", "1", "--out", tmp_path / ("o.npz" if command == "record" else "o")]
+    rc, _, err = run_cli(*argv)
+    assert rc == 2
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert errors == [f"rpcl {command}: error: argument --seed: must be in [0, 4294967295], "
+                      f"got {int(seed)}"]  # fmt: skip
+    assert not list(tmp_path.iterdir())
