@@ -225,7 +225,8 @@ def _run_locked(
         print(f"[rpcl bench] note: {note}", file=sys.stderr)
     src = source_hash()
     jobs = make_jobs(expansion.cells, out, src)
-    store = ResultStore(out)
+    # Checked in full by run_suite a moment ago (read-only, before the lock was taken).
+    store = ResultStore(out, check_records=False)
     # Done cells, and cells whose training diverged (deterministic: a re-run diverges again).
     done_keys = store.done_keys() | store.diverged_keys()
     todo = [j for j in jobs if j.key not in done_keys]

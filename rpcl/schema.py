@@ -365,5 +365,5 @@ def nesting_depth(value: Any, limit: int = MAX_DEPTH) -> int:
         deepest = max(deepest, depth + 1)
         if deepest > limit:
             return deepest
-        stack.extend((child, depth + 1) for child in children)
+        stack.extend((c, depth + 1) for c in children if isinstance(c, dict | list | tuple))
     return deepest

@@ -49,35 +49,58 @@ def _optional(check: Check) -> Check:
     return lambda v: None if v is None else check(v)
 
 
-def _json(shape: Check) -> Check:
-    """A text column holding JSON of ``shape``."""
+class _Json:
+    """A text column holding JSON of ``shape`` (``nullable``: or NULL)."""
 
-    def check(v: Any) -> str | None:
+    def __init__(self, shape: Check, nullable: bool = False) -> None:
+        self.shape = shape
+        self.nullable = nullable
+
+    def read(self, v: Any) -> tuple[Any, str | None]:
+        """``(decoded value, why it is wrong or None)``."""
+        if v is None and self.nullable:
+            return None, None
         if not isinstance(v, str):
-            return f"is {_what(v)}, not JSON text"
+            return None, f"is {_what(v)}, not JSON text"
         try:
             value = json.loads(v)
         except (ValueError, RecursionError):
-            return "is not JSON"
-        if nesting_depth(value) > MAX_DEPTH:
-            return f"nests more than {MAX_DEPTH} levels deep"
-        return shape(value)
+            return None, "is not JSON"
+        why = self.shape(value)
+        # A list of scalars (the shape said so) nests one level: the depth of the others.
+        if why is None and not _flat(value) and nesting_depth(value) > MAX_DEPTH:
+            return None, f"nests more than {MAX_DEPTH} levels deep"
+        return value, why
 
-    return check
+
+def _flat(value: Any) -> bool:
+    """A list whose first item is a scalar (then, by its shape, all are)."""
+    return isinstance(value, list) and (not value or not isinstance(value[0], list | dict))
+
+
+def _json(shape: Check) -> _Json:
+    return _Json(shape)
+
+
+def _optional_json(shape: Check) -> _Json:
+    return _Json(shape, nullable=True)
 
 
 def _table(v: Any) -> str | None:
     return None if isinstance(v, dict) else f"holds {_what(v)}, not a JSON object"
 
 
-def _list_of(item: Callable[[Any], bool], what: str) -> Check:
+def _list_of(kinds: tuple[type, ...], what: str) -> Check:
+    """A list whose items are of exactly these types (``bool`` is no number here)."""
+    allowed = set(kinds)
+
     def check(v: Any) -> str | None:
         if not isinstance(v, list):
             return f"holds {_what(v)}, not a list of {what}"
-        for i, x in enumerate(v):
-            if not item(x):
-                return f"item {i + 1} is {_what(x)}, not one of {what}"
-        return None
+        if set(map(type, v)) <= allowed:  # one pass at C speed: stores hold ~10**7 scores
+            return None
+        i, x = next((i, x) for i, x in enumerate(v) if type(x) not in allowed)
+        return f"item {i + 1} is {_what(x)}, not one of {what}"
 
     return check
 
@@ -91,30 +114,35 @@ def _suite_meta(v: Any) -> str | None:
     return None
 
 
-def _expected_key(k: Any) -> bool:
-    """A key ``[robot, method, variant, seed, hash]``."""
-    return (
-        isinstance(k, list)
-        and len(k) == 5
-        and all(isinstance(x, str) for x in (*k[:3], k[4]))
-        and _is_int(k[3])
-    )
+def _expected_keys(v: Any) -> str | None:
+    """A list of keys ``[robot, method, variant, seed, hash]``."""
+    if not isinstance(v, list):
+        return f"holds {_what(v)}, not a list of keys"
+    for i, k in enumerate(v):
+        if not (
+            isinstance(k, list)
+            and len(k) == 5
+            and all(isinstance(x, str) for x in (*k[:3], k[4]))
+            and _is_int(k[3])
+        ):
+            return f"item {i + 1} is {_what(k)}, not a key [robot, method, variant, seed, hash]"
+    return None
 
 
 _TEXT, _INT, _NUMBER = _text, _integer, _number
 _KEY = {"robot": _TEXT, "method": _TEXT, "variant": _TEXT, "seed": _INT, "hash": _TEXT}
-_NUMBERS = _json(_list_of(_is_number, "numbers"))
-COLUMNS: dict[str, dict[str, Check]] = {
+_NUMBERS = _json(_list_of((int, float), "numbers"))
+COLUMNS: dict[str, dict[str, Check | _Json]] = {
     "cells": {
         **_KEY,
         "cell_id": _TEXT,
         "kind": _TEXT,
         "status": _TEXT,
         "cell_json": _json(_table),
-        "train_json": _optional(_json(_table)),
-        "worker_json": _optional(_json(_table)),
+        "train_json": _optional_json(_table),
+        "worker_json": _optional_json(_table),
         "error": _optional(_TEXT),
-        "failure_json": _optional(_json(_table)),
+        "failure_json": _optional_json(_table),
         "run_dir": _optional(_TEXT),
         "wall_time_s": _optional(_NUMBER),
         "finished_at": _NUMBER,
@@ -126,8 +154,8 @@ COLUMNS: dict[str, dict[str, Check]] = {
         "n": _INT,
         "initial_states": _TEXT,
         "scores": _NUMBERS,
-        "lengths": _json(_list_of(_is_int, "integers")),
-        "success": _json(_list_of(lambda x: isinstance(x, bool), "true or false")),
+        "lengths": _json(_list_of((int,), "integers")),
+        "success": _json(_list_of((bool,), "true or false")),
         "summary_json": _json(_table),
     },
     "snapshots": {
@@ -160,10 +188,10 @@ COLUMNS: dict[str, dict[str, Check]] = {
     },
 }
 # The meta rows the runner writes (others are not read): JSON of these shapes.
-META: dict[str, Check] = {
+META: dict[str, _Json] = {
     "suite": _json(_suite_meta),
-    "notes": _json(_list_of(lambda x: isinstance(x, str), "strings")),
-    "expected_keys": _json(_list_of(_expected_key, "[robot, method, variant, seed, hash]")),
+    "notes": _json(_list_of((str,), "strings")),
+    "expected_keys": _json(_expected_keys),
 }
 
 
@@ -196,17 +224,24 @@ def check_records(conn: StoreConnection, path: Path, tables: set[str]) -> None:
         rows = conn.execute(f"SELECT rowid AS _row, * FROM {table}").fetchall()
         for row in rows:
             names = row.keys()
+            decoded: dict[str, Any] = {}
             for column, check in columns.items():
-                if column in names and (why := check(row[column])) is not None:
+                if column not in names:
+                    continue
+                if isinstance(check, _Json):
+                    decoded[column], why = check.read(row[column])
+                else:
+                    why = check(row[column])
+                if why is not None:
                     refuse(f"{table} row {row['_row']}: {column}", why)
-            if table == "evaluations" and _is_int(row["n"]):
-                lengths = {len(json.loads(row[c])) for c in ("scores", "lengths", "success")}
-                if lengths != {row["n"]}:
-                    held = f"scores, lengths and success hold {sorted(lengths)} values"
-                    refuse(f"evaluations row {row['_row']}:", f"n = {row['n']} but the {held}")
+            if table == "evaluations":
+                held = {len(decoded[c]) for c in ("scores", "lengths", "success")}
+                if held != {row["n"]}:
+                    what = f"scores, lengths and success hold {sorted(held)} values"
+                    refuse(f"evaluations row {row['_row']}:", f"n = {row['n']} but the {what}")
     for row in conn.execute("SELECT key, value FROM meta").fetchall():
         check = META.get(row["key"]) if isinstance(row["key"], str) else None
-        if check is not None and (why := check(row["value"])) is not None:
+        if check is not None and (why := check.read(row["value"])[1]) is not None:
             refuse(f"meta {row['key']!r}:", why)
 
 

@@ -182,14 +182,20 @@ class ResultStore:
     readonly
         Open for reading only (``rpcl bench check``, the report): the file is never
         changed, and a missing store is an error rather than created.
+    check_records
+        Check every record's shape (:mod:`benchmarks.store.checks`; seconds on a store of
+        10**7 scores). False only where the caller has just checked this very file.
     """
 
-    def __init__(self, path: str | Path, readonly: bool = False) -> None:
+    def __init__(
+        self, path: str | Path, readonly: bool = False, check_records: bool = True
+    ) -> None:
         path = Path(path)
         if path.is_dir() or path.suffix == "":
             path = path / STORE_NAME
         self.path = path
         self.readonly = readonly
+        self._check_records = check_records
         exists = path.exists()
         if exists:
             check_store_file(path)
@@ -257,7 +263,8 @@ class ResultStore:
                 f"result store {path} has schema_version {version!r}; this rpcl-bench reads "
                 f"1 and {SCHEMA_VERSION} (a newer version wrote it?); {recovery_hint(path)}"
             )
-        check_records(self._conn, path, tables)
+        if self._check_records:
+            check_records(self._conn, path, tables)
 
     def close(self) -> None:
         self._conn.close()
