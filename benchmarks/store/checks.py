@@ -16,11 +16,13 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 from benchmarks.store.files import StoreConnection, StoreError, recovery_hint
-from rpcl.schema import MAX_DEPTH, nesting_depth
+from rpcl.schema import MAX_DEPTH, SchemaError, check_value, dataclass_types, nesting_depth
 
 Check = Callable[[Any], str | None]  # why a column's value is wrong, or None
 
@@ -105,6 +107,54 @@ def _list_of(kinds: tuple[type, ...], what: str) -> Check:
     return check
 
 
+def _fields(types: Callable[[], dict[str, Any]]) -> Check:
+    """A JSON object whose keys that ``types()`` lists hold values of their types (a type,
+    or a :data:`Check`); other keys, from older or newer code, are not read here."""
+
+    def check(v: Any) -> str | None:
+        if not isinstance(v, dict):
+            return f"holds {_what(v)}, not a JSON object"
+        known = types()
+        for key, value in v.items():
+            if key not in known:
+                continue
+            kind = known[key]
+            if isinstance(kind, _Nested):
+                why = kind.check(value)
+            else:
+                try:
+                    check_value(value, kind)
+                    why = None
+                except SchemaError as exc:
+                    why = str(exc)
+            if why is not None:
+                return f"key {key!r}: {why}"
+        return None
+
+    return check
+
+
+@dataclass(frozen=True)
+class _Nested:
+    """A value checked by a :data:`Check` of its own (a table inside a table)."""
+
+    check: Check
+
+
+@cache
+def _cell_types() -> dict[str, Any]:
+    """What a cell's definition holds (:class:`benchmarks.suite.Cell`): its fields, and in
+    ``config`` (the resolved configuration) each known hyper-parameter of its type."""
+    from benchmarks.suite.model import Cell
+    from rpcl.config import config_types
+
+    return {**dataclass_types(Cell), "config": _Nested(_fields(config_types))}
+
+
+def _worker_types() -> dict[str, Any]:
+    return {"cpu_time_s": float | None, "source_hash": str}
+
+
 def _suite_meta(v: Any) -> str | None:
     if not isinstance(v, dict):
         return f"holds {_what(v)}, not a JSON object"
@@ -138,9 +188,9 @@ COLUMNS: dict[str, dict[str, Check | _Json]] = {
         "cell_id": _TEXT,
         "kind": _TEXT,
         "status": _TEXT,
-        "cell_json": _json(_table),
+        "cell_json": _json(_fields(_cell_types)),
         "train_json": _optional_json(_table),
-        "worker_json": _optional_json(_table),
+        "worker_json": _optional_json(_fields(_worker_types)),
         "error": _optional(_TEXT),
         "failure_json": _optional_json(_table),
         "run_dir": _optional(_TEXT),
