@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import os
 import shutil
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -362,3 +363,67 @@ def test_every_learner_kind_s_own_state_passes_its_table(tmp_path, method, robot
     assert check_learner_state(state, resume=True) is None
     for snapshot in (out / "snapshots").glob("*.pt"):
         load_checkpoint(snapshot)  # a snapshot passes the evaluation check
+
+
+# -- the fuzz of depth and size in checkpoints: nesting to 10 000, integers to 10**30 ----
+def _nest(depth: int, kind: str) -> object:
+    value: object = 1
+    for i in range(depth):
+        table = kind == "table" or (kind == "mixed" and i % 2)
+        value = {"a": value} if table else [value]
+    return value
+
+
+def _integer_fields() -> list[str]:
+    from rpcl.learner_state import LEARNER_KINDS
+
+    fields = LEARNER_KINDS["RPCL"]
+    return sorted(k for k, f in fields.items() if f.check(1) is None and f.check("1") is not None)
+
+
+_LIMITS = settings(max_examples=60, deadline=timedelta(seconds=10))
+
+
+@_LIMITS
+@given(
+    field=st.sampled_from(_integer_fields()),
+    value=st.integers(-(10**30), 10**30) | st.integers(-3, 300),
+    depth=st.integers(0, 10_000),
+    kind=st.sampled_from(["array", "table", "mixed"]),
+    where=st.sampled_from(["learner", "meta", "config", "margins"]),
+)
+def test_fuzz_checkpoint_depth_and_integers(tmp_path, cli_run, field, value, depth, kind, where):
+    import copy
+    import sys
+
+    raw = copy.deepcopy(_raw_checkpoint(cli_run))
+    raw["learner"][field] = value
+    if depth:
+        target = {"learner": raw["learner"], "meta": raw["meta"],
+                  "config": raw["learner"]["config"]}.get(where)  # fmt: skip
+        if target is None:
+            raw["learner"]["margins"] = [_nest(depth, kind)]
+        else:
+            target["deep"] = _nest(depth, kind)
+    path = tmp_path / "f.pt"
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 3 * depth + 1000))  # torch.save pickles recursively
+    try:
+        torch.save(raw, path)
+    finally:
+        sys.setrecursionlimit(limit)
+    try:
+        state = load_checkpoint(path, resume=True)
+    except CheckpointError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+    else:
+        assert 0 <= state["learner"][field] < 2**53 and depth < 64
+
+
+_RAW: dict[Path, dict] = {}
+
+
+def _raw_checkpoint(run: Path) -> dict:
+    if run not in _RAW:
+        _RAW[run] = torch.load(run / "checkpoint.pt", weights_only=True)
+    return _RAW[run]
