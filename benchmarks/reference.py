@@ -28,6 +28,7 @@ from pathlib import Path
 from benchmarks.commands import on_store, results_parser
 from benchmarks.results import collect
 from benchmarks.suite import DEMONSTRATOR_PREFIX
+from benchmarks.tables.table import write_atomic
 from benchmarks.verdict import reward_text
 
 
@@ -161,9 +162,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def write() -> int:
         text = build_reference(args.results, args.note)
-        tmp = Path(args.out).with_suffix(".tmp")
-        tmp.write_text(text)
-        tmp.replace(args.out)
+        try:
+            write_atomic(Path(args.out), text)
+        except OSError as exc:  # a full disk, a read-only place: one line, no .tmp left
+            print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 1
         print(f"wrote {args.out}")
         return 0
 

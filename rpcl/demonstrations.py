@@ -238,9 +238,13 @@ class DemonstrationSet:
         }
         arrays["metadata"] = np.array(json.dumps(meta, default=_json_default, sort_keys=True))
         tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        tmp.replace(path)
+        try:
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **arrays)
+            tmp.replace(path)
+        except OSError as exc:  # a full disk: one line (exit 1), and no .tmp left behind
+            tmp.unlink(missing_ok=True)
+            raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
         return path
 
     @classmethod

@@ -385,3 +385,25 @@ def test_a_report_that_cannot_be_written_is_one_line_exit_1(tmp_path, capsys, mo
     assert f"cannot write {out / 'report.md'}: No space left on device" in err
     assert len(err.strip().splitlines()) == 1
     assert not list(out.rglob("*.tmp")) and not (out / "report.md").exists()
+
+
+def test_a_reference_that_cannot_be_written_is_one_line_exit_1(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from benchmarks.reference import main as reference_main
+
+    out = tmp_path / "results"
+    _good_store(out)
+    real = Path.write_text
+
+    def full(self, *args, **kwargs):
+        real(self, "partial")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    capsys.readouterr()
+    assert reference_main([str(out), "--out", str(tmp_path / "ref.toml")]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot write {tmp_path / 'ref.toml'}: No space left on device" in err
+    assert len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no .tmp, no ref.toml

@@ -265,3 +265,19 @@ def test_continuous_actions_of_the_wrong_size_or_not_finite(tmp_path, cartpole_c
         with pytest.raises(DemonstrationError, match="the actions of episode 1") as err:
             load_demonstrations(path, task=task)
         assert message in str(err.value) and str(path) in str(err.value)
+
+
+def test_a_demonstration_file_that_cannot_be_written_leaves_nothing(tmp_path, demo_file,
+                                                                    monkeypatch):  # fmt: skip
+    import errno
+    import os
+
+    demos = DemonstrationSet.load(demo_file)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(np, "savez_compressed", full)
+    with pytest.raises(OSError, match=r"cannot write .*d\.npz: No space left on device"):
+        demos.save(tmp_path / "d.npz")
+    assert list(tmp_path.iterdir()) == []
