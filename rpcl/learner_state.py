@@ -20,7 +20,6 @@ Adding a learner kind is one entry in :data:`LEARNER_KINDS` (the fields its
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -133,12 +132,13 @@ def _torch_rng(v: Any) -> str | None:
 
 
 def _numbers(v: Any) -> str | None:
-    """A list of finite numbers (margins, accuracies, distances)."""
+    """A list of numbers (margins, accuracies, distances: as the learner saved them, so a
+    non-finite one it met is kept)."""
     if not isinstance(v, list | tuple):
         return f"expected a list of numbers, found {_kind(v)}"
     for i, x in enumerate(v):
-        if not isinstance(x, float | int) or isinstance(x, bool) or not math.isfinite(x):
-            return f"item {i + 1} is {_short(x)}, not a finite number"
+        if not isinstance(x, float | int) or isinstance(x, bool):
+            return f"item {i + 1} is {_short(x)}, not a number"
     return None
 
 

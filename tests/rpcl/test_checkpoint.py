@@ -271,7 +271,7 @@ def _files(path: Path) -> dict[str, bytes]:
         ("schedule_index", "2", "learner.schedule_index: expected an integer"),
         ("schedule_index", 10**9, "learner.schedule_index: must be in [0, 100]"),
         ("inventory", [1, 2, 3], "learner.inventory: item 1 is 1, not a trajectory"),
-        ("margins", ["a"], "learner.margins: item 1 is 'a', not a finite number"),
+        ("margins", ["a"], "learner.margins: item 1 is 'a', not a number"),
         ("torch_rng", [1], "learner.torch_rng: expected torch's generator state"),
         ("policy_opt", 5, "learner.policy_opt: expected an optimiser state"),
         ("kind", "Nope", "learner.kind 'Nope' is not a learner this package knows; known:"),
