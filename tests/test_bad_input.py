@@ -154,7 +154,7 @@ def test_a_suite_name_that_is_no_folder_name_is_refused(run_cli, tmp_path, monke
     suite.write_text(_TINY.replace('"NAME"', json.dumps(name)))
     rc, _, err = run_cli("bench", "--preset", suite)
     assert rc == 2, err
-    assert "a suite name is a folder name under results/" in err
+    assert "a suite name is one folder name under results/" in err
     assert len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["a", "b", "s.toml"]  # nothing made
 

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import re
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -191,12 +190,17 @@ def _episodes(x: int) -> str | None:
 def _folder_name(name: str) -> str | None:
     """Why ``name`` cannot be the folder ``results/<name>`` (None when it can): the suite's
     results stay under ``results/``, never in a folder a path in the name points to."""
-    if _FOLDER_NAME.fullmatch(name) and name not in (".", ".."):
+    if (
+        name not in ("", ".", "..")
+        and len(name) <= 100
+        and name.isprintable()
+        and not any(sep in name for sep in ("/", "\\"))
+    ):
         return None
-    return "a suite name is a folder name under results/: letters, digits, '.', '_', '-'"
-
-
-_FOLDER_NAME = re.compile(r"[A-Za-z0-9._-]{1,100}")
+    return (
+        "a suite name is one folder name under results/ (no '/' or '\\', not '.' or '..', "
+        "printable, at most 100 characters)"
+    )
 
 
 def _workers(x: int) -> str | None:
