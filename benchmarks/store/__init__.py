@@ -37,8 +37,13 @@ Tables
 Faults
 ------
 Opening checks the file (SQLite's header, ``PRAGMA quick_check``, the store's tables and
-schema version): a zero-length, damaged or foreign file is refused with a
-:class:`StoreError` that names it and how to recover, and is never written to. Readers
+schema version) and every record (:mod:`benchmarks.store.checks`): a zero-length, damaged
+or foreign file, or a record of the wrong shape, is refused with a :class:`StoreError` that
+names it and how to recover, and is never written to (``rpcl bench`` checks before its
+first write). A new store is created atomically (written beside, then renamed) and an older
+one is upgraded in one transaction; a write that fails for a cause outside the file (a full
+disk, a read-only place) is a :class:`StoreWriteError` (an ``OSError``: exit 1), rolled
+back. Readers
 (``rpcl bench check``, the report) open it read-only and never change it. ``rpcl bench``
 holds :func:`lock_results_dir` on the results directory while it runs, so a second one on
 the same ``--out`` refuses, naming the process that holds it.
