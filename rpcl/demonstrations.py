@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from robots import EVALUATION_SIZE, RobotError, Task, split_task_id, states_hash
+from rpcl.config import SIZE_MAXIMA
 from rpcl.evaluation import Policy, rollout
 
 FORMAT_VERSION = 1
@@ -105,7 +106,7 @@ def training_initial_states(task: Task, n: int, seed: int) -> np.ndarray:
     task
         The task whose initial-state distribution is sampled.
     n
-        Number of states (at least 1).
+        Number of states, in ``[1, SIZE_MAXIMA["demo_episodes"]]`` (``rpcl.config``).
     seed
         Seed of the training stream.
 
@@ -114,8 +115,9 @@ def training_initial_states(task: Task, n: int, seed: int) -> np.ndarray:
     numpy.ndarray
         Shape ``(n, task.state_dim)``.
     """
-    if n < 1:
-        raise RobotError(f"need at least one demonstration episode, got {n}")
+    top = SIZE_MAXIMA["demo_episodes"]
+    if not 1 <= n <= top:
+        raise RobotError(f"demonstration episodes must be in [1, {top}], got {n}")
     return task.check_states(task.sample_initial_states(task.training_rng(seed), n))
 
 

@@ -209,3 +209,11 @@ def test_a_seed_out_of_range_names_seed(run_cli, tmp_path, seed, command):
     assert errors == [f"rpcl {command}: error: argument --seed: must be in [0, 4294967295], "
                       f"got {int(seed)}"]  # fmt: skip
     assert not list(tmp_path.iterdir())
+
+
+def test_record_episodes_beyond_the_maximum_is_one_line(run_cli, tmp_path):
+    out = tmp_path / "d.npz"
+    rc, _, err = run_cli("record", "cartpole", "--demonstrator", "lqr", "--episodes",
+                         "1000000000000", "--out", out)  # fmt: skip
+    assert rc == 2 and "demonstration episodes must be in [1, 100000], got 1000000000000" in err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
