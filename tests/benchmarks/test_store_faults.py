@@ -5,11 +5,14 @@ session is recognised on restart."""
 from __future__ import annotations
 
 import hashlib
+import json
 import os
+import shutil
 import sqlite3
 import subprocess
 import sys
 import time
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -407,3 +410,49 @@ def test_a_reference_that_cannot_be_written_is_one_line_exit_1(tmp_path, capsys,
     assert f"cannot write {tmp_path / 'ref.toml'}: No space left on device" in err
     assert len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no .tmp, no ref.toml
+
+
+# Well-formed JSON (and plain values) of any shape in a column: the report and the check
+# either work or refuse the store in one line; never a traceback.
+_RECORD_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers(-(10**30), 10**30) | st.floats() | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(
+        st.sampled_from(["config", "demonstrator", "gammas", "higher_is_better", "kind",
+                         "reason", "validation", "cpu_time_s", "episodes", "early_stop",
+                         "score_mean", "aliases", "seed", "x"]), inner, max_size=3),
+    max_leaves=6,
+)  # fmt: skip
+_COLUMNS = [("cells", "cell_json"), ("cells", "train_json"), ("cells", "worker_json"),
+            ("cells", "failure_json"), ("evaluations", "summary_json"),
+            ("cells", "status"), ("cells", "error"), ("cells", "wall_time_s"),
+            ("cells", "session"), ("evaluations", "which")]  # fmt: skip
+
+
+@settings(max_examples=80, deadline=timedelta(seconds=10))
+@given(column=st.sampled_from(_COLUMNS), value=_RECORD_JSON, as_text=st.booleans())
+def test_fuzz_record_shapes(tmp_path, good_store, column, value, as_text):
+    from benchmarks.check import check
+
+    out = tmp_path / "fuzz-shapes"
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir()
+    shutil.copy(good_store, out / STORE_NAME)
+    table, col = column
+    written = json.dumps(value) if as_text or isinstance(value, list | dict) else value
+    conn = sqlite3.connect(out / STORE_NAME)
+    try:
+        conn.execute("PRAGMA ignore_check_constraints = ON")
+        with conn:
+            conn.execute(f"UPDATE {table} SET {col} = ? WHERE rowid = 1", (written,))
+    except (sqlite3.Error, OverflowError):  # NOT NULL, or an integer beyond SQLite's
+        return
+    finally:
+        conn.close()
+    try:
+        from benchmarks.report import write_report
+
+        write_report(out, figures=False)
+        check(out, write_reference(tmp_path))
+    except StoreError as exc:
+        assert "\n" not in str(exc) and str(out / STORE_NAME) in str(exc)
