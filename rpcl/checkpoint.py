@@ -14,8 +14,10 @@ checkpoint may contain:
   their objects on load; no other class is ever rebuilt;
 * ``config`` and ``meta`` hold JSON-compatible values only.
 
-:func:`load_checkpoint` checks that structure and :func:`load_policy` checks the policy
-against its task and configuration; every failure is a :class:`CheckpointError` (a
+:func:`load_checkpoint` checks that structure (nested at most
+:data:`rpcl.schema.MAX_DEPTH` levels) and the learner state against its kind's table
+(:mod:`rpcl.learner_state`; every field of it when training resumes), and
+:func:`load_policy` checks the policy against its task and configuration; every failure is a :class:`CheckpointError` (a
 :class:`robots.RobotError`) of one line naming the file and what is wrong.
 """
 
