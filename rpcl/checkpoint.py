@@ -17,8 +17,9 @@ checkpoint may contain:
 :func:`load_checkpoint` checks that structure (nested at most
 :data:`rpcl.schema.MAX_DEPTH` levels) and the learner state against its kind's table
 (:mod:`rpcl.learner_state`; every field of it when training resumes), and
-:func:`load_policy` checks the policy against its task and configuration; every failure is a :class:`CheckpointError` (a
-:class:`robots.RobotError`) of one line naming the file and what is wrong.
+:func:`load_policy` checks the policy against its task and configuration; every failure
+is a :class:`CheckpointError` (a :class:`robots.RobotError`) of one line naming the file
+and what is wrong.
 """
 
 from __future__ import annotations
