@@ -183,6 +183,13 @@ def run_suite(
     out = Path(out)
     # Everything that can refuse the run does so before --out is touched: the suite (every
     # name resolved, every configuration valid), the store's integrity, the lock.
+    for place in (out, *out.parents):  # the nearest existing one must be a directory
+        if place.exists():
+            if not place.is_dir():
+                raise RobotError(
+                    f"--out {out}: {place} is a file, not a directory; give a results directory"
+                )
+            break
     expansion = expand(suite)
     if backend not in ("local", "ray"):
         raise RobotError(f"unknown backend {backend!r}; choose local or ray")
@@ -212,7 +219,8 @@ def _run_locked(
         print(f"[rpcl bench] note: {note}", file=sys.stderr)
     src = source_hash()
     jobs = make_jobs(expansion.cells, out, src)
-    store = ResultStore(out)
+    # Checked in full by run_suite a moment ago (read-only, before the lock was taken).
+    store = ResultStore(out, check_records=False)
     # Done cells, and cells whose training diverged (deterministic: a re-run diverges again).
     done_keys = store.done_keys() | store.diverged_keys()
     todo = [j for j in jobs if j.key not in done_keys]

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from robots import EVALUATION_SIZE, RobotError, Task, split_task_id, states_hash
+from rpcl.config import SIZE_MAXIMA
 from rpcl.evaluation import Policy, rollout
 
 FORMAT_VERSION = 1
@@ -105,7 +106,7 @@ def training_initial_states(task: Task, n: int, seed: int) -> np.ndarray:
     task
         The task whose initial-state distribution is sampled.
     n
-        Number of states (at least 1).
+        Number of states, in ``[1, SIZE_MAXIMA["demo_episodes"]]`` (``rpcl.config``).
     seed
         Seed of the training stream.
 
@@ -114,8 +115,9 @@ def training_initial_states(task: Task, n: int, seed: int) -> np.ndarray:
     numpy.ndarray
         Shape ``(n, task.state_dim)``.
     """
-    if n < 1:
-        raise RobotError(f"need at least one demonstration episode, got {n}")
+    top = SIZE_MAXIMA["demo_episodes"]
+    if not 1 <= n <= top:
+        raise RobotError(f"demonstration episodes must be in [1, {top}], got {n}")
     return task.check_states(task.sample_initial_states(task.training_rng(seed), n))
 
 
@@ -238,9 +240,13 @@ class DemonstrationSet:
         }
         arrays["metadata"] = np.array(json.dumps(meta, default=_json_default, sort_keys=True))
         tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        tmp.replace(path)
+        try:
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **arrays)
+            tmp.replace(path)
+        except OSError as exc:  # a full disk: one line (exit 1), and no .tmp left behind
+            tmp.unlink(missing_ok=True)
+            raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
         return path
 
     @classmethod
@@ -387,6 +393,41 @@ def _offsets(
     return a
 
 
+def _actions_problem(actions: list[np.ndarray], spec: Any) -> str | None:
+    """Why recorded ``actions`` are not actions of the space ``spec`` (None when they are).
+
+    Discrete: integers in ``[0, n)``, one per step. Continuous: finite vectors of the
+    space's dimension (not clipped: a demonstrator's action is recorded as it asked, and
+    the task clips it to its bounds when it steps).
+    """
+    for i, act in enumerate(actions):
+        where = f"the actions of episode {i + 1}"
+        if spec.discrete:
+            if act.ndim != 1:
+                return f"{where} have shape {act.shape}; a discrete task takes one per step"
+            integral = act.dtype.kind in "iub" or (
+                act.dtype.kind == "f" and bool(np.all(np.isfinite(act) & (act == np.round(act))))
+            )
+            if not integral:
+                bad = act[~(np.isfinite(act) & (act == np.round(act)))][0]
+                return (
+                    f"{where} hold {bad.item()!r}, not an action index (integers in [0, {spec.n}))"
+                )
+            outside = act[(act < 0) | (act >= spec.n)]
+            if len(outside):
+                return (
+                    f"{where} hold {outside[0].item()!r}, outside the task's {spec.n} actions "
+                    f"[0, {spec.n})"
+                )
+        else:
+            dim = spec.shape[0]
+            if act.ndim != 2 or act.shape[1] != dim:
+                return f"{where} have shape {act.shape}; the task takes vectors of {dim}"
+            if not np.all(np.isfinite(act)):
+                return f"{where} are not all finite (NaN or inf)"
+    return None
+
+
 def demonstration_provenance(path: str | Path, task: Task) -> dict[str, Any]:
     """What a run records of the demonstration file it learns from (checked on load).
 
@@ -514,7 +555,8 @@ def load_demonstrations(
     Raises
     ------
     robots.RobotError
-        The file is missing or malformed, or a field differs; the message names the field.
+        The file is missing or malformed, a field differs (the message names the field),
+        or, given a :class:`robots.Task`, its actions are not of the task's action space.
     """
     demos = DemonstrationSet.load(path)
 
@@ -541,6 +583,9 @@ def load_demonstrations(
         raise mismatch("params", demos.params, _normalise(params))
     if initial_states is not None and demos.initial_states_hash != initial_states:
         raise mismatch("initial_states", demos.initial_states_hash, initial_states)
+    if task is not None and not isinstance(task, str) and demos.actions is not None:
+        if (why := _actions_problem(demos.actions, task.action_spec)) is not None:
+            raise DemonstrationError(f"{path}: {why}")
     if (
         task is not None
         and not isinstance(task, str)

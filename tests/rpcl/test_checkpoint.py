@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import os
 import shutil
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -267,3 +268,190 @@ def test_copied_run_dir_still_evaluates(tmp_path, run_dir, cartpole):
     copied = evaluate(cartpole, load_policy(copy / "checkpoint.pt", cartpole), 20)
     np.testing.assert_array_equal(copied.scores, original.scores)
     assert copied.initial_states == original.initial_states
+
+
+# -- the learner state read at resume (rpcl.learner_state) ----------------------------------
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``rpcl train cartpole --demonstrator lqr --episodes 3 --out cp`` (the issue's ``cp``)."""
+    from rpcl.cli import main
+
+    out = tmp_path_factory.mktemp("cli") / "cp"
+    assert main(["train", "cartpole", "--demonstrator", "lqr", "--episodes", "3", "--out",
+                 str(out)]) == 0  # fmt: skip
+    return out
+
+
+def _files(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in path.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("episode", -1, "learner.episode: must be in [0, 2**53), found -1"),
+        ("episode", "3", "learner.episode: expected an integer, found str '3'"),
+        ("episode", 3.0, "learner.episode: expected an integer, found float 3.0"),
+        ("episode", 10**30, "learner.episode: must be in [0, 2**53)"),
+        ("env_steps", None, "learner.env_steps: expected an integer, found null"),
+        ("rho", "0.5", "learner.rho: expected a number, found str"),
+        ("rho", 1.5, "learner.rho: must be in [0, 1)"),
+        ("schedule_index", "2", "learner.schedule_index: expected an integer"),
+        ("schedule_index", 10**9, "learner.schedule_index: must be in [0, 100]"),
+        ("inventory", [1, 2, 3], "learner.inventory: item 1 is 1, not a trajectory"),
+        ("margins", ["a"], "learner.margins: item 1 is 'a', not a number"),
+        ("torch_rng", [1], "learner.torch_rng: expected torch's generator state"),
+        ("policy_opt", 5, "learner.policy_opt: expected an optimiser state"),
+        ("kind", "Nope", "learner.kind 'Nope' is not a learner this package knows; known:"),
+        ("kind", None, "learner has no 'kind'"),
+    ],
+)
+def test_resume_refuses_a_learner_field_and_changes_nothing(
+    tmp_path, cli_run, run_cli, field, value, message
+):
+    run = tmp_path / "run"
+    shutil.copytree(cli_run, run)
+    raw = torch.load(run / "checkpoint.pt", weights_only=True)
+    if value is None and field == "kind":
+        del raw["learner"]["kind"]
+    else:
+        raw["learner"][field] = value
+    torch.save(raw, run / "checkpoint.pt")
+    before = _files(run)
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--episodes", 6,
+                         "--out", run)  # fmt: skip
+    assert rc == 2, err
+    assert message in err and str(run / "checkpoint.pt") in err
+    assert len(err.strip().splitlines()) == 1
+    assert _files(run) == before  # curve.csv keeps its header and episodes 1-3
+
+
+def test_an_unedited_checkpoint_resumes(tmp_path, cli_run, run_cli):
+    run = tmp_path / "run"
+    shutil.copytree(cli_run, run)
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--episodes", 4,
+                         "--out", run)  # fmt: skip
+    assert rc == 0, err
+    rows = (run / "curve.csv").read_text().splitlines()
+    assert rows[0].startswith("episode,") and [r.split(",")[0] for r in rows[1:]] == list("1234")
+
+
+def test_a_deeply_nested_checkpoint_is_one_line(tmp_path, cartpole, run_cli):
+    import sys
+
+    deep: list = []
+    for _ in range(5000):
+        deep = [deep]
+    path = tmp_path / "deep.pt"
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(20_000)  # torch.save pickles recursively; torch.load does not
+    try:
+        torch.save(_plain({"task": "cartpole", "config": {}, "x": deep}), path)
+    finally:
+        sys.setrecursionlimit(limit)
+    rc, _, err = run_cli("eval", "cartpole", "--policy", path, "--episodes", 1)
+    assert rc == 2 and "nested more than 64 levels deep" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_checkpoint_that_cannot_be_written_is_one_oserror(tmp_path, monkeypatch):
+    import errno
+
+    real = Path.write_bytes
+
+    def full(self, data):
+        real(self, bytes(data)[:10])  # a partial write, then the disk is full
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    path = tmp_path / "checkpoint.pt"
+    with pytest.raises(OSError, match=r"cannot write checkpoint .*: No space left on device$"):
+        save_checkpoint(path, {"learner": {"task": "cartpole", "config": {}}})
+    assert list(tmp_path.iterdir()) == []  # no .tmp left behind
+
+
+@pytest.mark.parametrize(
+    ("method", "robot", "demonstrator"),
+    [("rpcl", "cartpole", "lqr"), ("ac-env", "cartpole", "lqr"), ("bc", "cartpole", "lqr"),
+     ("gail", "cartpole", "lqr"), ("max-margin", "cartpole", "lqr"),
+     ("maxent", "mountaincar", "energy")],
+)  # fmt: skip
+def test_every_learner_kind_s_own_state_passes_its_table(tmp_path, method, robot, demonstrator):
+    """Each table of rpcl.learner_state describes what its learner's state_dict writes."""
+    from rpcl.learner_state import LEARNER_KINDS, check_learner_state
+    from rpcl.train import train_run
+
+    out = tmp_path / method
+    train_run(robot, method=method, demonstrator=demonstrator, episodes=2, out=out,
+              progress=False, snapshots=2, overrides={"demo_episodes": 2} if method == "maxent"
+              else None)  # fmt: skip
+    state = load_checkpoint(out, resume=True)["learner"]
+    assert state["kind"] in LEARNER_KINDS
+    assert set(LEARNER_KINDS[state["kind"]]) <= set(state)
+    assert check_learner_state(state, resume=True) is None
+    for snapshot in (out / "snapshots").glob("*.pt"):
+        load_checkpoint(snapshot)  # a snapshot passes the evaluation check
+
+
+# -- the fuzz of depth and size in checkpoints: nesting to 10 000, integers to 10**30 ----
+def _nest(depth: int, kind: str) -> object:
+    value: object = 1
+    for i in range(depth):
+        table = kind == "table" or (kind == "mixed" and i % 2)
+        value = {"a": value} if table else [value]
+    return value
+
+
+def _integer_fields() -> list[str]:
+    from rpcl.learner_state import LEARNER_KINDS
+
+    fields = LEARNER_KINDS["RPCL"]
+    return sorted(k for k, f in fields.items() if f.check(1) is None and f.check("1") is not None)
+
+
+_LIMITS = settings(max_examples=60, deadline=timedelta(seconds=10))
+
+
+@_LIMITS
+@given(
+    field=st.sampled_from(_integer_fields()),
+    value=st.integers(-(10**30), 10**30) | st.integers(-3, 300),
+    depth=st.integers(0, 10_000),
+    kind=st.sampled_from(["array", "table", "mixed"]),
+    where=st.sampled_from(["learner", "meta", "config", "margins"]),
+)
+def test_fuzz_checkpoint_depth_and_integers(tmp_path, cli_run, field, value, depth, kind, where):
+    import copy
+    import sys
+
+    raw = copy.deepcopy(_raw_checkpoint(cli_run))
+    raw["learner"][field] = value
+    if depth:
+        target = {"learner": raw["learner"], "meta": raw["meta"],
+                  "config": raw["learner"]["config"]}.get(where)  # fmt: skip
+        if target is None:
+            raw["learner"]["margins"] = [_nest(depth, kind)]
+        else:
+            target["deep"] = _nest(depth, kind)
+    path = tmp_path / "f.pt"
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 3 * depth + 1000))  # torch.save pickles recursively
+    try:
+        torch.save(raw, path)
+    finally:
+        sys.setrecursionlimit(limit)
+    try:
+        state = load_checkpoint(path, resume=True)
+    except CheckpointError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+    else:
+        assert 0 <= state["learner"][field] < 2**53 and depth < 64
+
+
+_RAW: dict[Path, dict] = {}
+
+
+def _raw_checkpoint(run: Path) -> dict:
+    if run not in _RAW:
+        _RAW[run] = torch.load(run / "checkpoint.pt", weights_only=True)
+    return _RAW[run]
