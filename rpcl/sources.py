@@ -3,7 +3,7 @@
 :class:`OnlineDemonstrations` runs a demonstrator — any batched policy, such as the
 model-based controllers — from the very same ``s0`` as the learner's roll-out;
 :class:`NoisyPolicy` degrades one on purpose. (The baselines learn from a recorded
-:class:`rpcl.demonstrations.DemonstrationSet` instead.)
+:class:`rpcl.demonstration_files.DemonstrationSet` instead.)
 
 The learner receives either as a :class:`rpcl.learner.DemonstrationSource`; it never
 imports a controller.

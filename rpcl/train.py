@@ -29,7 +29,7 @@ from rpcl.checkpoint import (
     save_snapshot,
 )
 from rpcl.config import RETIRED_OPTIONS, ConfigError, RPCLConfig, default_config
-from rpcl.demonstrations import demonstration_provenance
+from rpcl.demonstration_files import demonstration_provenance
 from rpcl.diagnostics import (
     PROBE_SIZE,
     probe_initial_states,

@@ -13,7 +13,7 @@ Each baseline is one module, read beside its paper:
 
 GAIL and max-margin subclass :class:`rpcl.actor_critic.ActorCritic`, so against RPCL they
 differ only in the reward and its update. Every baseline takes its demonstrations as a
-recorded :class:`rpcl.demonstrations.DemonstrationSet` (``demo_episodes`` episodes drawn
+recorded :class:`rpcl.demonstration_files.DemonstrationSet` (``demo_episodes`` episodes drawn
 from the training initial states, never the evaluation set) and reports in ``summary()``
 how many it used (``demonstrations``, ``demo_transitions``) and how many environment steps
 (``env_steps``) — RPCL's claim is that it needs few demonstrations.
@@ -36,12 +36,8 @@ from typing import Any
 from robots import RobotError, Task
 from rpcl.config import ConfigError, RPCLConfig, default_config, size_problem
 from rpcl.config import parse_overrides as parse_config_overrides
-from rpcl.demonstrations import (
-    DemonstrationSet,
-    load_demonstrations,
-    record_demonstrations,
-    training_initial_states,
-)
+from rpcl.demonstration_files import DemonstrationSet, load_demonstrations
+from rpcl.demonstrations import record_demonstrations, training_initial_states
 from rpcl.evaluation import Policy
 from rpcl.schema import SchemaError, check_values, dataclass_types
 

@@ -32,7 +32,7 @@ from robots import Task
 from rpcl.actor_critic import check_finite
 from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
-from rpcl.demonstrations import DemonstrationSet
+from rpcl.demonstration_files import DemonstrationSet
 from rpcl.loop import TrainingLoop
 from rpcl.networks import Policy
 

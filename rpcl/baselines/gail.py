@@ -40,7 +40,7 @@ from robots import Task
 from rpcl.actor_critic import ActorCritic, check_finite, check_finite_params
 from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
-from rpcl.demonstrations import DemonstrationSet
+from rpcl.demonstration_files import DemonstrationSet
 from rpcl.networks import mlp
 from rpcl.rollout import Trajectory
 

@@ -54,7 +54,7 @@ from robots import Task
 from rpcl.actor_critic import ActorCritic
 from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
-from rpcl.demonstrations import DemonstrationSet
+from rpcl.demonstration_files import DemonstrationSet
 from rpcl.rollout import Trajectory
 
 FEATURE_CLIP = 5.0

@@ -48,7 +48,7 @@ from robots import RobotError, Task
 from rpcl.actor_critic import NonFiniteError
 from rpcl.baselines import BaselineConfig, demo_counts
 from rpcl.config import RPCLConfig
-from rpcl.demonstrations import DemonstrationSet
+from rpcl.demonstration_files import DemonstrationSet
 from rpcl.loop import TrainingLoop
 
 KIND = "maxent"

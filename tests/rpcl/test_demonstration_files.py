@@ -12,13 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots import RobotError
-from rpcl.demonstrations import (
-    DemonstrationError,
-    DemonstrationSet,
-    load_demonstrations,
-    record_demonstrations,
-    training_initial_states,
-)
+from rpcl.demonstration_files import DemonstrationError, DemonstrationSet, load_demonstrations
+from rpcl.demonstrations import record_demonstrations, training_initial_states
 
 
 @pytest.fixture(scope="module")

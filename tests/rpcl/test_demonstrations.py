@@ -9,13 +9,12 @@ import pytest
 
 from controllers import load_demonstrator
 from robots import RobotError, load_task
-from rpcl.demonstrations import (
+from rpcl.demonstration_files import (
     DemonstrationSet,
     load_demonstrations,
     overlaps_evaluation_set,
-    record_demonstrations,
-    training_initial_states,
 )
+from rpcl.demonstrations import record_demonstrations, training_initial_states
 
 
 @pytest.fixture(scope="module")
