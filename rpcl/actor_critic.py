@@ -21,6 +21,7 @@ from robots import Task
 from rpcl.config import RPCLConfig
 from rpcl.loop import TrainingLoop
 from rpcl.networks import Critic, NumpyActor, Policy, action_features
+from rpcl.rewards import RewardSource
 from rpcl.rollout import Trajectory, run_episode, run_episodes
 from rpcl.utility import geometric_sum
 
@@ -191,14 +192,16 @@ class ActorCritic(TrainingLoop):
         }
 
     # -- line 17-18: the policy step --------------------------------------------------------
-    def policy_step(self, traj: Trajectory) -> dict[str, float]:
+    def policy_step(self, traj: Trajectory, source: RewardSource | None = None) -> dict[str, float]:
         """Advantage actor-critic on one trajectory with the current reward.
 
         ``Â_t = Σ_{j≥t} γ^(j−t) r_j − V̂(s_t)`` (Section 3.3), then
-        ``θ ← θ + ε₂ Σ_t ∇ log π_θ(a_t|s_t) Â_t`` (line 18).
+        ``θ ← θ + ε₂ Σ_t ∇ log π_θ(a_t|s_t) Â_t`` (line 18). The rewards ``r_t`` are
+        ``source``'s (:mod:`rpcl.rewards`), or the method's own :meth:`step_rewards`.
         """
         c = self.config
-        rewards = self.step_rewards(traj)
+        source = self if source is None else source
+        rewards = source.step_rewards(traj)
         obs = torch.as_tensor(traj.obs[:-1])
         T = traj.length
         tail = 0.0
@@ -207,7 +210,7 @@ class ActorCritic(TrainingLoop):
             # ... where it is truncated like every episode: bootstrapped with the absorbed
             # state's exact value r/(1−γ), so the tail is r/(1−γ) in all; without the
             # bootstrap the horizon is fixed and the tail is the k steps' rewards alone.
-            r = self.absorbing_reward(traj)
+            r = source.absorbing_reward(traj)
             bootstrap = c.bootstrap_truncation and c.gamma < 1
             tail = r / (1.0 - c.gamma) if bootstrap else r * geometric_sum(c.gamma, absorbed)
         elif traj.truncated and c.bootstrap_truncation:
@@ -284,6 +287,27 @@ class ActorCritic(TrainingLoop):
         if self.task.action_spec.discrete:
             return torch.as_tensor(actions, dtype=torch.long)
         return torch.as_tensor(np.asarray(actions, dtype=np.float32).reshape(len(actions), -1))
+
+    # -- the policy-learner protocol (rpcl.policy_learner) ----------------------------------
+    def learn_episode(self, rewards: RewardSource) -> tuple[Trajectory, dict[str, Any]]:
+        """Lines 15-18: one sampled episode of π_θ from a fresh s₀, then one actor-critic
+        step on ``rewards``."""
+        traj = self._episode(self.actor)  # lines 15-16
+        return traj, self.policy_step(traj, rewards)  # lines 17-18
+
+    def freeze(self) -> NumpyActor:
+        """Line 23: θ⁺ ← θ (a NumPy copy of the policy's weights)."""
+        return NumpyActor(self.policy)
+
+    def plus_rollouts(self, plus: NumpyActor, s0: np.ndarray, greedy: bool) -> list[Trajectory]:
+        """Line 27: θ⁺ from each row of ``s0``: one row alone on the one-copy path (the
+        sequential reward step), more rows stepped together (:func:`run_episodes`)."""
+        if len(s0) == 1:
+            return [self._episode(plus, greedy=greedy, s0=s0[0])]
+        return self._episodes(plus, greedy, s0)
+
+    def close(self) -> None:
+        """Nothing to release (the simulators are the process's)."""
 
     # -- the loop ---------------------------------------------------------------------------
     def train_episode(self) -> dict[str, Any]:

@@ -141,6 +141,13 @@ class RPCLConfig:
     # > 0) draws other, equally distributed noise in a batch, and a batch of MuJoCo copies
     # with contacts agrees with one copy to rounding. With K = 1 both are the same code.
     reward_rollouts: str = "batched"
+    # The policy learner (Algorithm 1, lines 15-18; rpcl.policy_learner): "ac" is Algorithm
+    # 1's actor-critic (the settings above); "ppo", "sac" (continuous actions) and "dqn"
+    # (discrete actions) are stable-baselines3's, on the same reward source, collecting from
+    # the task's batched vector environment (rpcl.vec_env). ``sb3`` holds their keyword
+    # arguments (``--set sb3.n_steps=1024``), checked against the algorithm's constructor.
+    policy_learner: str = "ac"
+    sb3: dict[str, Any] = field(default_factory=dict)
 
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -171,6 +178,7 @@ _CHOICES = {
     "reward_source": ("learned", "constant", "frozen", "env"),
     "input_scaling": ("task", "none"),
     "reward_rollouts": ("batched", "sequential"),
+    "policy_learner": ("ac", "ppo", "sac", "dqn"),
 }
 
 

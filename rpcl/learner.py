@@ -1,14 +1,20 @@
 """Reward and Policy Concurrent Learning: Algorithm 1 of the paper, top to bottom.
 
 Read beside Section 3 and Appendix 1. Line numbers ("line 18") refer to Algorithm 1;
-equation numbers to Section 3. The policy side (lines 15-18) is the shared actor-critic of
-:mod:`rpcl.actor_critic`; this module adds what makes RPCL: the reward network g(s|φ)
-(eq. 1), the inventory M, the Fibonacci schedule, and the φ step of eqs. 6-8.
+equation numbers to Section 3. Algorithm 1 is two learners and one loop:
 
-The same class runs the controls of the evaluation protocol by swapping the reward source
-(``reward_source``): "constant" (+1 per step), "frozen" (g never updated), "env" (AC with
-the environment reward). The learner never sees the environment reward otherwise:
-trajectories carry it only for that baseline and for the learning-curve log.
+* the reward learner (:class:`RewardLearner`, lines 1-10 and 19-32): the reward network
+  g(s|φ) (eq. 1), the inventory M, the Fibonacci schedule, the θ⁺ roll-outs and the
+  demonstrations, the φ step of eqs. 6-8 and the decay of ρ;
+* the policy learner (lines 15-18, :mod:`rpcl.policy_learner`): Algorithm 1's actor-critic
+  (:mod:`rpcl.actor_critic`, the default) or a stable-baselines3 algorithm (:mod:`rpcl.sb3`);
+* :meth:`RPCL.train_step`, which reads lines 11-32 in order (lines 11-14, the loop and its
+  stop test, are :class:`rpcl.loop.TrainingLoop`'s).
+
+The controls of the evaluation protocol are other reward sources (:mod:`rpcl.rewards`,
+``reward_source``): "constant" (+1 per step), "frozen" (g never updated), "env" (the
+policy learner with the environment reward). The learner never sees the environment reward
+otherwise: trajectories carry it only for that baseline and for the learning-curve log.
 """
 
 from __future__ import annotations
@@ -27,8 +33,11 @@ from rpcl.actor_critic import (
     make_optimizer,
 )
 from rpcl.config import RPCLConfig
-from rpcl.diagnostics import probe_actions, probe_observations, reward_statistics, torch_inputs
-from rpcl.networks import NumpyActor, RewardNet
+from rpcl.diagnostics import probe_actions, probe_observations, torch_inputs
+from rpcl.loop import TrainingLoop
+from rpcl.networks import RewardNet, action_features
+from rpcl.policy_learner import PolicyLearner
+from rpcl.rewards import NetworkReward, RewardSource, reward_source
 from rpcl.rollout import DemonstrationSource, Trajectory, demonstrate_all, run_episode
 from rpcl.utility import FibonacciSchedule, eq8_weights, stereo_weights
 
@@ -37,7 +46,9 @@ __all__ = [
     "DemonstrationSource",
     "Inventory",
     "NonFiniteError",
+    "RewardLearner",
     "Trajectory",
+    "make_policy_learner",
     "run_episode",
 ]
 
@@ -68,29 +79,39 @@ class Inventory:
         return [self.items[i] for i in idx]
 
 
-class RPCL(ActorCritic):
-    """Algorithm 1: the actor-critic on a reward g(s|φ) learned concurrently.
+class RewardLearner(NetworkReward):
+    """The reward half of Algorithm 1: φ, M, F and ρ (lines 1-10), the φ step (lines 19-32).
+
+    It is the "learned" reward source (:mod:`rpcl.rewards`): g(s|φ) with φ held fixed while
+    the policy learns, and, after each of the policy learner's episodes, lines 19-32.
 
     Parameters
     ----------
-    task, config, seed
-        As :class:`rpcl.actor_critic.ActorCritic`.
+    task, config
+        The task and the run's hyper-parameters.
     demonstrations
-        Where τ* comes from: an online demonstrator or a recorded dataset. Needed only
-        when the reward is learned with ρ > 0.
+        Where τ* comes from (line 28); needed only with ρ > 0.
+    policy
+        The policy learner: its θ⁺ roll-outs (line 27), its s₀ stream (line 26) and its
+        generator (the inventory samples of line 25 are drawn from it).
     """
 
     def __init__(
         self,
         task: Task,
         config: RPCLConfig,
-        demonstrations: DemonstrationSource | None = None,
-        seed: int = 0,
+        demonstrations: DemonstrationSource | None,
+        policy: PolicyLearner,
     ) -> None:
-        if config.reward_source == "learned" and config.rho > 0 and demonstrations is None:
-            raise ValueError("RPCL with ρ > 0 needs a demonstration source")
-        super().__init__(task, config, seed)
+        self.task, self.config = task, config
+        super().__init__(self)
         self.demonstrations = demonstrations
+        self.rng = policy.rng
+        spec = task.action_spec
+        action_dim = (spec.n if spec.discrete else spec.shape[0]) or 0
+        self.feature_dim = task.observation_dim + (
+            action_dim if config.reward_input == "state_action" else 0
+        )
         # Line 1: φ. Line 3: its learning rate ε₁.
         scale = "tanh" if config.reward_scale == "tanh" else "none"
         self.reward = RewardNet(self.feature_dim, config.reward_hidden, scale)
@@ -108,6 +129,8 @@ class RPCL(ActorCritic):
         self.rho = config.rho  # line 5
         self.reward_updates = 0
         self.margins: list[float] = []  # D of every φ step, read before the step (line 29)
+        self.demonstrations_used = 0
+        self.demonstrator_env_steps = 0  # the demonstrations' control steps, apart
         # The reward diagnostics' fixed probe inputs (rpcl.diagnostics); never learned from.
         actions = probe_actions(task) if config.reward_input == "state_action" else None
         self.probe_x = torch_inputs(task, probe_observations(task), actions)
@@ -117,58 +140,34 @@ class RPCL(ActorCritic):
         ``j = 1..T``, whatever index the policy's rewards use (``reward_index``)."""
         x = torch.as_tensor(traj.obs[1:])
         if self.config.reward_input == "state_action":  # (s_{t+1}, a_t), as "next" pairs them
-            x = torch.cat([x, self.action_features(traj.actions)], dim=1)
+            x = torch.cat([x, action_features(self.task.action_spec, traj.actions)], dim=1)
         return x
 
-    def absorbing_reward(self, traj: Trajectory) -> float:
-        """``g(s_T)``: an absorbed step stays in ``s_T`` (for both reward indices)."""
-        if self.config.reward_source in ("learned", "frozen"):
-            with torch.no_grad():
-                return float(self.reward(self.phi_features(traj)[-1:])[0])
-        if self.config.reward_source == "constant":
-            return 1.0
-        return super().absorbing_reward(traj)
+    def absorbed_steps(self, traj: Trajectory) -> int:
+        """Steps ``traj`` spends held in its terminal state before the horizon (0 unless the
+        task is a termination-free version and the episode ended by a terminal event)."""
+        return self.task.absorbed_steps(traj.length, traj.failed or traj.reached)
 
-    def step_rewards(self, traj: Trajectory) -> torch.Tensor:
-        source = self.config.reward_source
-        if source == "env":
-            return torch.as_tensor(traj.env_rewards, dtype=torch.float32)
-        if source == "constant":
-            return torch.ones(traj.length)
-        with torch.no_grad():  # "learned" and "frozen": g(s|φ) with φ held fixed
-            return self.reward(self.reward_features(traj))
-
-    def after_episode(self, traj: Trajectory) -> dict[str, Any]:
+    # -- lines 19-32 --------------------------------------------------------------------------
+    def after_episode(
+        self, traj: Trajectory, episode: int, policy: PolicyLearner
+    ) -> dict[str, Any]:
+        """Lines 19-20: store the episode; lines 21-32: the reward step when it is due."""
         c = self.config
         stats: dict[str, Any] = {}
-        if c.reward_source == "learned":
-            # Lines 19-20: store the trajectory (the states, to recompute G with the
-            # current φ) — or, read literally, only its G value, which has no φ-gradient.
-            self.inventory.add(traj if c.inventory == "states" else None)
-            if self.schedule.due(self.episode):  # lines 21-22
-                stats.update(self.reward_step())
-                stats.update(self.reward_diagnostics())
-        elif c.reward_source in ("constant", "frozen") and self.schedule.due(self.episode):
-            stats.update(self.reward_diagnostics())  # the controls' rewards, on one schedule
+        # Lines 19-20: store the trajectory (the states, to recompute G with the current φ)
+        # — or, read literally, only its G value, which has no φ-gradient.
+        self.inventory.add(traj if c.inventory == "states" else None)
+        if self.schedule.due(episode):  # lines 21-22
+            stats.update(self.reward_step(policy))
+            stats.update(self.diagnostics())
         stats["rho"] = self.rho
         return stats
 
-    def reward_diagnostics(self) -> dict[str, Any]:
-        """Saturation and spread of the reward on the fixed probe set (rpcl.diagnostics)."""
-        source = self.config.reward_source
-        if source == "env":
-            return {}
-        if source == "constant":
-            return reward_statistics(np.ones(len(self.probe_x)), bound=1.0)
-        with torch.no_grad():
-            g = self.reward(self.probe_x).numpy()
-        return reward_statistics(g, bound=1.0 if self.reward.scale == "tanh" else None)
-
-    # -- lines 21-32: the reward step -------------------------------------------------------
-    def reward_step(self) -> dict[str, float]:
+    def reward_step(self, policy: PolicyLearner) -> dict[str, float]:
         """Update φ K times by eq. 8, then decay ρ (lines 23-32)."""
         c = self.config
-        plus_actor = NumpyActor(self.policy)  # line 23: θ⁺ ← θ
+        plus_actor = policy.freeze()  # line 23: θ⁺ ← θ
         greedy = c.plus_rollout == "greedy"
         margins = []
         if c.reward_rollouts == "batched" and c.reward_steps > 1:
@@ -181,8 +180,8 @@ class RPCL(ActorCritic):
             # sequential path's in value but not in distribution.
             K = c.reward_steps
             samples = [self.inventory.sample(c.n_samples, self.rng) for _ in range(K)]
-            s0 = np.stack([self.draw_s0() for _ in range(K)])
-            pluses = self._episodes(plus_actor, greedy, s0)
+            s0 = np.stack([policy.draw_s0() for _ in range(K)])
+            pluses = policy.plus_rollouts(plus_actor, s0, greedy)
             demos: list[Trajectory | None] = [None] * K
             if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration asked
                 demos = list(demonstrate_all(self.demonstrations, s0))
@@ -193,8 +192,8 @@ class RPCL(ActorCritic):
         else:
             for _ in range(c.reward_steps):  # lines 24 and 31: repeat K times
                 sampled = self.inventory.sample(c.n_samples, self.rng)  # line 25
-                s0 = self.draw_s0()  # line 26
-                plus = self._episode(plus_actor, greedy=greedy, s0=s0)  # line 27
+                s0 = policy.draw_s0()  # line 26
+                plus = policy.plus_rollouts(plus_actor, s0[None], greedy)[0]  # line 27
                 demo = None
                 if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration
                     demo = self.demonstrations.demonstrate(s0)  # line 28
@@ -268,12 +267,9 @@ class RPCL(ActorCritic):
         recent = self.margins[-c.stop_patience :]
         return len(recent) == c.stop_patience and all(m >= 0.0 for m in recent)
 
-    def summary(self) -> dict[str, Any]:
-        return {**super().summary(), "reward_updates": self.reward_updates}
-
     def state_dict(self) -> dict[str, Any]:
+        """φ, its optimiser, the schedule index, ρ, the margins D and the inventory M."""
         return {
-            **super().state_dict(),
             "reward": self.reward.state_dict(),
             "reward_opt": self.reward_opt.state_dict(),
             "schedule_index": self.schedule.index,
@@ -282,10 +278,11 @@ class RPCL(ActorCritic):
             "margins": list(self.margins),
             "inventory": self.inventory.items,
             "inventory_position": self.inventory.position,
+            "demonstrator_env_steps": self.demonstrator_env_steps,
+            "demonstrations_used": self.demonstrations_used,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        super().load_state_dict(state)
         self.reward.load_state_dict(state["reward"])
         self.reward_opt.load_state_dict(state["reward_opt"])
         self.schedule.index = state["schedule_index"]
@@ -294,6 +291,181 @@ class RPCL(ActorCritic):
         self.margins = list(state["margins"])
         self.inventory.items = list(state["inventory"])
         self.inventory.position = state["inventory_position"]
+        self.demonstrator_env_steps = state.get("demonstrator_env_steps", 0)
+        self.demonstrations_used = state["demonstrations_used"]
+
+
+def make_policy_learner(task: Task, config: RPCLConfig, seed: int) -> PolicyLearner:
+    """The policy learner ``config.policy_learner`` names (:mod:`rpcl.policy_learner`)."""
+    if config.policy_learner == "ac":
+        return ActorCritic(task, config, seed)
+    from rpcl.sb3 import SB3Learner  # stable-baselines3 is imported only when asked for
+
+    return SB3Learner(task, config, seed)
+
+
+class RPCL(TrainingLoop):
+    """Algorithm 1: a policy learner on a reward g(s|φ) learned concurrently.
+
+    Parameters
+    ----------
+    task
+        The robot task; training draws initial states from its distribution with
+        ``task.training_rng(seed)``, never from the evaluation set.
+    config
+        Hyper-parameters (:class:`rpcl.config.RPCLConfig`); ``policy_learner`` names the
+        policy learner, ``reward_source`` the reward it learns from.
+    demonstrations
+        Where τ* comes from: an online demonstrator or a recorded dataset. Needed only
+        when the reward is learned with ρ > 0.
+    seed
+        Seeds torch, the action sampling and the initial-state stream.
+    """
+
+    def __init__(
+        self,
+        task: Task,
+        config: RPCLConfig,
+        demonstrations: DemonstrationSource | None = None,
+        seed: int = 0,
+    ) -> None:
+        if config.reward_source == "learned" and config.rho > 0 and demonstrations is None:
+            raise ValueError("RPCL with ρ > 0 needs a demonstration source")
+        self.task, self.config, self.seed = task, config, seed
+        # Line 1: θ, and line 3: ε₂ (the policy learner's); then φ, M, F, ρ (lines 1-10).
+        self.policy_learner = make_policy_learner(task, config, seed)
+        self.reward_learner = RewardLearner(task, config, demonstrations, self.policy_learner)
+        self.rewards: RewardSource = reward_source(self.reward_learner)
+        self.episode = 0
+        self.stopped_early = False
+
+    def train_step(self) -> dict[str, Any]:
+        """One pass of line 11's loop body, lines 15-32 (lines 11-14: :class:`TrainingLoop`)."""
+        self.episode += 1
+        # Lines 15-18: θ rolled out from a fresh s0 and learning from the rewards g(s|φ).
+        traj, learned = self.policy_learner.learn_episode(self.rewards)
+        stats: dict[str, Any] = {"episode": self.episode, "length": traj.length, **learned}
+        stats["env_score"] = traj.score  # logged for the learning curve only
+        # Lines 19-32: store τ, and on the Fibonacci schedule the φ steps and ρ's decay.
+        stats.update(self.rewards.after_episode(traj, self.episode, self.policy_learner))
+        stats["demonstrations"] = self.reward_learner.demonstrations_used
+        return stats
+
+    train_episode = train_step
+
+    def should_stop(self) -> bool:
+        """Line 12's stop condition: reads only learned quantities (the margins D).
+
+        "utility": the learner's stereo utility has matched the demonstrations' (D ≥ 0, read
+        before each φ step) for ``stop_patience`` consecutive φ steps.
+        """
+        c = self.config
+        if c.stop == "none":
+            return False
+        recent = self.reward_learner.margins[-c.stop_patience :]
+        return len(recent) == c.stop_patience and all(m >= 0.0 for m in recent)
+
+    def close(self) -> None:
+        """Release the policy learner's resources (a stable-baselines3 worker thread)."""
+        self.policy_learner.close()
+
+    # -- the halves' quantities, read by the run's logs, snapshots and tests --------------------
+    @property
+    def env_steps(self) -> int:
+        """The learner's own control steps (θ and θ⁺ roll-outs); demonstrations apart."""
+        return self.policy_learner.env_steps
+
+    @property
+    def demonstrations_used(self) -> int:
+        return self.reward_learner.demonstrations_used
+
+    @property
+    def demonstrator_env_steps(self) -> int:
+        return self.reward_learner.demonstrator_env_steps
+
+    @property
+    def reward(self) -> RewardNet:
+        """The reward network g(·|φ)."""
+        return self.reward_learner.reward
+
+    @property
+    def policy(self) -> Any:
+        """The policy learner's policy network (a :class:`rpcl.networks.Policy` for "ac")."""
+        return self.policy_learner.policy
+
+    @property
+    def inventory(self) -> Inventory:
+        return self.reward_learner.inventory
+
+    @property
+    def margins(self) -> list[float]:
+        """D of every φ step (line 29), read before the step."""
+        return self.reward_learner.margins
+
+    @margins.setter
+    def margins(self, value: list[float]) -> None:
+        self.reward_learner.margins = list(value)
+
+    def policy_step(self, traj: Trajectory) -> dict[str, float]:
+        """Lines 17-18 on ``traj`` with the run's reward (the actor-critic learner's step)."""
+        return self.policy_learner.policy_step(traj, self.rewards)
+
+    def __getattr__(self, name: str) -> Any:
+        # The actor-critic's own parts (critic, actor, sim, ...) and the reward learner's
+        # (rho, schedule, _phi_step, ...) for the tests and the analyses that read them.
+        if name in ("policy_learner", "reward_learner"):
+            raise AttributeError(name)
+        for half in (self.policy_learner, self.reward_learner):
+            if hasattr(half, name):
+                return getattr(half, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
+    def reward_features(self, traj: Trajectory) -> torch.Tensor:
+        """Inputs of g for the transitions ``t = 0..T-1`` (the "reward index" option)."""
+        from rpcl.rewards import reward_inputs, transition_states
+
+        return reward_inputs(self.task, self.config, transition_states(self.config, traj),
+                             traj.actions)  # fmt: skip
+
+    def step_rewards(self, traj: Trajectory) -> torch.Tensor:
+        """The rewards the policy learns from on ``traj`` (the reward source's)."""
+        return self.rewards.step_rewards(traj)
+
+    def absorbing_reward(self, traj: Trajectory) -> float:
+        return self.rewards.absorbing_reward(traj)
+
+    def reward_diagnostics(self) -> dict[str, Any]:
+        """Saturation and spread of the reward on the fixed probe set (rpcl.diagnostics)."""
+        return self.rewards.diagnostics()
+
+    def summary(self) -> dict[str, Any]:
+        """Counters reported beside the score (demonstrations, environment steps)."""
+        return {
+            "episodes": self.episode,
+            "env_steps": self.env_steps,
+            "demonstrator_env_steps": self.demonstrator_env_steps,
+            "demonstrations": self.demonstrations_used,
+            "stopped_early": self.stopped_early,
+            "reward_updates": self.reward_learner.reward_updates,
+            "policy_learner": self.config.policy_learner,
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        """The policy learner's state, then the reward learner's (one flat plain dict)."""
+        return {
+            **self.policy_learner.state_dict(),
+            "kind": type(self).__name__,
+            "config": self.config.as_dict(),
+            "task": self.task.task_id,
+            "seed": self.seed,
+            "episode": self.episode,
+            **self.reward_learner.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy_learner.load_state_dict(state)
+        self.reward_learner.load_state_dict(state)
+        self.episode = state["episode"]
 
 
 def reward_step_size(config: RPCLConfig) -> float:

@@ -337,12 +337,18 @@ def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[st
     return out
 
 
+# Options added since runs were first stored, at their defaults: a run stored before an
+# option existed is the same run as one holding its default.
+ADDED_OPTIONS: dict[str, Any] = {"policy_learner": "ac", "sb3": {}}
+
+
 def _same_run(saved: dict[str, Any], meta: dict[str, Any]) -> bool:
     """Same run up to its length: E may grow on resume, nothing else may change (a retired
     option held at its one value, :data:`rpcl.config.RETIRED_OPTIONS`, is no change)."""
 
     def kept(k: str, v: Any) -> bool:
-        return k != "episodes" and not (k in RETIRED_OPTIONS and v == RETIRED_OPTIONS[k])
+        at_one_value = {**RETIRED_OPTIONS, **ADDED_OPTIONS}
+        return k != "episodes" and not (k in at_one_value and v == at_one_value[k])
 
     def key(m: dict[str, Any]) -> dict[str, Any]:
         return {**m, "config": {k: v for k, v in m.get("config", {}).items() if kept(k, v)}}

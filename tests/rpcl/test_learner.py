@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from robots import RobotError, load_task
+from rpcl.actor_critic import ActorCritic
 from rpcl.config import default_config
 from rpcl.learner import RPCL, NonFiniteError, Trajectory
 from rpcl.sources import OnlineDemonstrations
@@ -123,15 +124,15 @@ def test_divergence_stops_with_a_clear_message_and_keeps_the_checkpoint(tmp_path
     from rpcl import train as train_mod
 
     calls = {"n": 0}
-    original = RPCL.policy_step
+    original = ActorCritic.policy_step
 
-    def exploding(self, traj):
+    def exploding(self, traj, source=None):
         calls["n"] += 1
         if calls["n"] > 4:
             raise NonFiniteError("policy loss is not finite (nan)")
-        return original(self, traj)
+        return original(self, traj, source)
 
-    monkeypatch.setattr(RPCL, "policy_step", exploding)
+    monkeypatch.setattr(ActorCritic, "policy_step", exploding)
     with pytest.raises(RobotError, match="diverged at episode 5"):
         train_mod.train_run(
             "cartpole",
