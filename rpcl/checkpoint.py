@@ -398,6 +398,12 @@ def load_policy(path: str | Path, task: Task, greedy: bool = True) -> LearnedPol
         raise CheckpointError(f"{path}: learner.config: {exc}") from None
     if "policy" not in learner:
         raise CheckpointError(f"{path}: the checkpoint holds no learner.policy")
+    if config.policy_learner != "ac":  # a stable-baselines3 policy's tensors (rpcl.sb3)
+        from rpcl import sb3
+
+        model = sb3.evaluation_model(task, config)
+        load_weights(path, model.policy, learner["policy"], "policy")
+        return sb3.EvaluationPolicy(model, config, task, greedy=greedy)
     policy = Policy(task.observation_dim, config.policy_hidden, task.action_spec)
     load_weights(path, policy, learner["policy"], "policy")
     return LearnedPolicy(policy, greedy=greedy)

@@ -17,7 +17,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from robots import RobotError
-from rpcl.schema import SchemaError, check_values, dataclass_types, parse_assignments
+from rpcl.schema import (
+    SchemaError,
+    check_values,
+    dataclass_types,
+    parse_assignments,
+    parse_text,
+)
 
 
 class ConfigError(RobotError):
@@ -379,8 +385,42 @@ def parse_overrides(
         A malformed item, an unknown key, a value of the wrong type.
     """
     types = {**config_types(switches=True), **(extra_types or {})}
+    plain, sb3 = split_sb3_assignments(pairs)
     try:
-        values = parse_assignments(pairs, types, what)
+        values = parse_assignments(plain, types, what)
     except SchemaError as exc:
         raise ConfigError(str(exc)) from None
+    if sb3:
+        if "sb3" in values:
+            raise ConfigError("--set sb3=... and --set sb3.KEY=... are both given; give one")
+        values["sb3"] = sb3
     return expand_switches(values)
+
+
+SB3_PREFIX = "sb3."
+
+
+def split_sb3_assignments(pairs: list[str] | None) -> tuple[list[str], dict[str, Any]]:
+    """``--set`` items apart from the ``sb3.KEY=VALUE`` ones, and those as ``{KEY: value}``.
+
+    A value is JSON, or a bare string (:func:`rpcl.schema.parse_text` with any type); its
+    type is checked against the stable-baselines3 algorithm's constructor when the run is
+    built (:func:`rpcl.sb3.check_policy_learner`).
+    """
+    plain, sb3 = [], {}
+    for pair in pairs or ():
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not key.startswith(SB3_PREFIX):
+            plain.append(pair)
+            continue
+        name = key[len(SB3_PREFIX) :]
+        if not sep or not name:
+            raise ConfigError(f"--set expects sb3.KEY=VALUE, got {pair!r}")
+        if name in sb3:
+            raise ConfigError(f"--set {key} is given twice")
+        try:
+            sb3[name] = parse_text(raw, Any)
+        except SchemaError as exc:
+            raise ConfigError(f"--set {key}={raw.strip()[:60]}: {exc}") from None
+    return plain, sb3

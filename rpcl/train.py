@@ -81,7 +81,12 @@ def build_config(task: Task, method: str, overrides: dict[str, Any]) -> RPCLConf
         return baselines.baseline_config(task, method, overrides)[0]
     if method not in METHODS:
         raise RobotError(f"unknown method {method!r}; choose one of {sorted(available_methods())}")
-    return default_config(task.name, **{**METHODS[method], **overrides})
+    config = default_config(task.name, **{**METHODS[method], **overrides})
+    if config.policy_learner != "ac" or config.sb3:  # the SB3 learner fits the task
+        from rpcl.sb3 import check_policy_learner
+
+        check_policy_learner(task, config)
+    return config
 
 
 def make_demonstrations(task: Task, demonstrator: str | None, config: RPCLConfig, seed: int):
@@ -250,6 +255,8 @@ def train_run(
     try:
         result = learner.train(callback=on_episode)
     except BaseException as exc:
+        if hasattr(learner, "close"):
+            learner.close()
         curve.close()
         if bar is not None:
             bar.close()
@@ -264,6 +271,8 @@ def train_run(
         )
         raise RobotError(f"training diverged at episode {learner.episode}: {exc}; {kept}") from exc
     checkpoint()
+    if hasattr(learner, "close"):
+        learner.close()
     curve.close()
     if bar is not None:
         bar.close()
