@@ -44,7 +44,7 @@ from robots import Task
 from rpcl.config import ConfigError, RPCLConfig
 from rpcl.rewards import RewardSource
 from rpcl.rollout import Trajectory, run_episodes
-from rpcl.schema import SchemaError, check_value, signature_types
+from rpcl.schema import SchemaError, check_value
 
 # Settings rpcl sets itself (or that would break the contract): not settable with sb3.KEY.
 RESERVED = ("policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model")
@@ -90,7 +90,7 @@ def check_policy_learner(task: Task, config: RPCLConfig) -> None:
             "(use ppo or sac)"
         )
     cls = algorithm(kind)
-    types = {**signature_types(cls.__init__, exclude=RESERVED), **OWN_KEYS}
+    types = {**constructor_types(cls), **OWN_KEYS}
     for key, value in config.sb3.items():
         if key in RESERVED:
             raise ConfigError(f"sb3.{key} is set by rpcl itself and cannot be given")
@@ -105,6 +105,24 @@ def check_policy_learner(task: Task, config: RPCLConfig) -> None:
     n_envs = settings(config)[1]
     if n_envs < 1:
         raise ConfigError(f"sb3.n_envs={n_envs}: must be >= 1")
+
+
+def constructor_types(cls: type) -> dict[str, Any]:
+    """``{keyword: type}`` of an SB3 algorithm's constructor, :data:`RESERVED` left out.
+
+    Read parameter by parameter (``typing.get_type_hints`` fails on the whole signature:
+    one annotation names ``VecEnv``, imported only for type checkers); an annotation given
+    as text is ``Any``, left to SB3.
+    """
+    import inspect
+
+    out = {}
+    for name, p in inspect.signature(cls.__init__).parameters.items():
+        if name in ("self", *RESERVED) or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        unknown = p.annotation is inspect.Parameter.empty or isinstance(p.annotation, str)
+        out[name] = Any if unknown else p.annotation
+    return out
 
 
 def settings(config: RPCLConfig) -> tuple[dict[str, Any], int]:
@@ -165,10 +183,6 @@ def evaluation_model(task: Task, config: RPCLConfig) -> Any:
     into (``rpcl.checkpoint.load_policy``)."""
     draw = lambda: task.sample_initial_states(np.random.default_rng(0), 1)[0]  # noqa: E731
     return build_model(task, config, 0, draw)[0]
-
-
-class _Stop(Exception):
-    """The main thread asked the worker to end SB3's ``learn``."""
 
 
 class SB3Learner:
