@@ -1,0 +1,92 @@
+"""Train one (task, method, policy learner, seed) run and report it on validation and
+evaluation states: the measurements of docs/protocol.md, "Policy learners".
+
+``python -m benchmarks.measure_policy_learners TASK METHOD LEARNER SEED [--episodes E]
+[--demonstrator NAME] [--set key=value ...] [--out DIR]`` prints one JSON line: the run's
+episodes and environment steps, then for the greedy final policy on the 200 validation
+states (``Task.validation_states``, for any choice of settings) and on the 1000 evaluation
+states (for the tables): the success rate, the mean score, and for the walker the fraction
+of states from which it went at least :data:`WALK_M` forward without falling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robots import load_task
+from rpcl.checkpoint import load_policy
+from rpcl.config import parse_overrides
+from rpcl.evaluation import rollout
+
+WALK_M = 5.0  # the issue's goal: ≥ 5 m forward without falling
+
+
+def report(task_id: str, run: Path, states: np.ndarray) -> dict[str, Any]:
+    """The greedy policy of ``run`` from ``states``."""
+    task = load_task(task_id)
+    result = rollout(task, load_policy(run, task), states)
+    out = {
+        "success": float(np.mean(result.success)),
+        "score_mean": float(np.mean(result.scores)),
+        "steps_mean": float(np.mean(result.lengths)),
+    }
+    if task.name == "walker":
+        walked = (result.final_states[:, task.x] - states[:, task.x] >= WALK_M) & ~result.failed
+        out["walked_5m"] = float(np.mean(walked))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("task")
+    parser.add_argument("method")
+    parser.add_argument("learner")
+    parser.add_argument("seed", type=int)
+    parser.add_argument("--episodes", type=int, default=None)
+    parser.add_argument("--demonstrator", default=None)
+    parser.add_argument("--set", action="append", default=[])
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args(argv)
+    from rpcl.train import train_run
+
+    overrides = parse_overrides([f"policy_learner={args.learner}", *args.set])
+    out = Path(args.out or f"runs/pl/{args.task}-{args.method}-{args.learner}-s{args.seed}")
+    start = time.perf_counter()
+    summary = train_run(
+        args.task,
+        method=args.method,
+        demonstrator=args.demonstrator,
+        seed=args.seed,
+        episodes=args.episodes,
+        overrides=overrides,
+        out=out,
+        progress=False,
+    )
+    task = load_task(args.task)
+    row = {
+        "task": args.task,
+        "method": args.method,
+        "policy_learner": args.learner,
+        "seed": args.seed,
+        "set": args.set,
+        "episodes": summary["episodes"],
+        "env_steps": summary["env_steps"],
+        "demonstrations": summary["demonstrations"],
+        "train_s": round(time.perf_counter() - start, 1),
+        "validation": report(args.task, out, task.validation_states()),
+        "evaluation": report(args.task, out, task.evaluation_states()),
+    }
+    if "reward_diagnostics" in summary:
+        row["reward_degenerate"] = summary["reward_diagnostics"].get("reward_degenerate")
+    print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
