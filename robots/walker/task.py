@@ -105,6 +105,15 @@ class Walker(MujocoTask):
     ``Δx`` [m] minus ``effort_weight * Σ a_i² * control_period`` with ``effort_weight`` =
     0.2 m/s per unit of squared normalised torque. An episode's score is then forward
     distance [m] minus the effort cost [m]; success is lasting 1000 steps without falling.
+
+    Environment-reward version ``walker-fallcost`` (the same robot, actions, score and
+    initial states): the step that falls also pays ``-fall_cost`` = −100 (BipedalWalker's
+    charge for a fall), so diving forward is no longer the best a short episode can do. Its
+    optimum: a run that does not fall earns its score; one that falls earns its score minus
+    100, so the best run is the best non-falling run unless some falling run scores over
+    100 m more within 25 s (a sustained > 4 m/s; the ``gait`` demonstrator walks ~15 m). Only
+    the environment-reward rows use it; RPCL never sees either reward, and every method is
+    ranked by the score.
     """
 
     name = "walker"
@@ -126,6 +135,7 @@ class Walker(MujocoTask):
     )
     actions = {  # noqa: RUF012
         "continuous": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
+        "fallcost": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
     }
     time_limit = 1000
     survival = True
@@ -140,6 +150,7 @@ class Walker(MujocoTask):
     min_height = 0.9  # m, torso centre; 1.3 m when standing
     max_pitch = 0.8  # rad
     effort_weight = 0.2  # m/s per unit of Σ a² (normalised torques)
+    fall_cost = 100.0  # the fallcost version's charge for a fall (BipedalWalker's 100)
     perturbation = 0.05  # half-width of the uniform initial perturbations
     knee_perturbation = 0.1  # knees start in [-0.1, 0] rad
 
@@ -263,7 +274,8 @@ class Walker(MujocoTask):
             or not all(map(math.isfinite, qpos + qvel))
         )
         score = score if math.isfinite(score) else 0.0
-        return score, score, failed, False
+        reward = score - self.fall_cost if failed and self.variant == "fallcost" else score
+        return reward, score, failed, False
 
     def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
         """:meth:`observe` of the one copy from ``qpos``/``qvel`` (its offset is zero)."""
@@ -289,4 +301,5 @@ class Walker(MujocoTask):
         score = progress - self.effort_weight * np.sum(action**2, axis=1) * self.control_period
         failed = self.fallen(sim.get_state())
         score = np.where(np.isfinite(score), score, 0.0)
-        return StepResult(reward=score, score=score, failed=failed, reached=np.zeros_like(failed))
+        reward = score - self.fall_cost * failed if self.variant == "fallcost" else score
+        return StepResult(reward=reward, score=score, failed=failed, reached=np.zeros_like(failed))

@@ -166,3 +166,31 @@ def test_score_falls_and_effort(task):
     assert task.fallen(fallen)[0]
     fallen[0, 0], fallen[0, 2] = 0.0, 0.9
     assert task.fallen(fallen)[0]
+
+
+def test_fallcost_version_charges_the_fall_and_keeps_the_score():
+    """walker-fallcost: the same steps and score as the walker; its reward is the score,
+    minus 100 on the step that falls (``Walker.fall_cost``)."""
+    plain, charged = load_task("walker"), load_task("walker-fallcost")
+    s0 = plain.sample_initial_states(np.random.default_rng(3), 4)
+    sims = [t.make_simulator(4) for t in (plain, charged)]
+    for sim in sims:
+        sim.set_state(s0)
+    fell = np.zeros(4, dtype=bool)
+    for _ in range(80):
+        a = np.ones((4, 6))
+        r_plain, r_charged = plain.step(sims[0], a), charged.step(sims[1], a)
+        np.testing.assert_array_equal(r_plain.score, r_charged.score)
+        np.testing.assert_array_equal(r_plain.failed, r_charged.failed)
+        expected = r_plain.score - charged.fall_cost * r_plain.failed
+        np.testing.assert_allclose(r_charged.reward, expected)
+        fell |= r_plain.failed
+    assert fell.any()
+    one = charged.make_simulator(1)
+    one.set_state(s0[:1])
+    for _ in range(80):
+        reward, score, failed, _ = charged.step_one(one, np.ones((1, 6)))
+        assert reward == (score - 100.0 if failed else score)
+        if failed:
+            break
+    assert failed
