@@ -17,6 +17,7 @@ from benchmarks.stats import hierarchical_bootstrap_ci
 from benchmarks.store import CellRecord
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
 from benchmarks.tabular import markdown_table
+from rpcl.policy_learner import POLICY_LEARNERS
 
 CONTROLS = ("rpcl-rho0", "constant-reward", "frozen-reward")
 
@@ -35,6 +36,26 @@ def rpcl_group(res: Results, robot: str) -> GroupResult | None:
         if g is not None:
             return g
     return None
+
+
+def policy_learner(g: GroupResult) -> str:
+    """The policy learner of a group's cells (``ac`` unless its config names another)."""
+    return str(g.config.get("policy_learner", "ac"))
+
+
+def rpcl_groups(res: Results, robot: str) -> list[GroupResult]:
+    """The RPCL groups of a task's verdict: :func:`rpcl_group`'s, then one per other policy
+    learner the suite ran it with (variant ``<verdict variant>-<learner>``, e.g.
+    ``recommended-ppo``)."""
+    first = rpcl_group(res, robot)
+    if first is None:
+        return []
+    out = [first]
+    for learner in POLICY_LEARNERS:
+        g = res.group(robot, "rpcl", f"{first.variant}-{learner}")
+        if g is not None and not g.stale:
+            out.append(g)
+    return out
 
 
 def reward_diagnostics(records: list[CellRecord]) -> list[dict[str, Any]]:
@@ -93,6 +114,7 @@ def verdict_rows(res: Results) -> tuple[list[str], list[list[str]]]:
     header = [
         "Task",
         "RPCL",
+        "policy learner",
         "seeds",
         "win / tie / loss vs demo [95 % CI of win]",
         "best control (same seeds)",
@@ -100,10 +122,7 @@ def verdict_rows(res: Results) -> tuple[list[str], list[list[str]]]:
         "learned reward",
     ]
     rows = []
-    for robot in res.robots:
-        g = rpcl_group(res, robot)
-        if g is None:
-            continue
+    for robot, g in ((r, g) for r in res.robots for g in rpcl_groups(res, r)):
         info = res.tasks[robot]
         demo = res.group(robot, DEMONSTRATOR_PREFIX + (info.demonstrator or ""))
         win = "–"
@@ -121,6 +140,8 @@ def verdict_rows(res: Results) -> tuple[list[str], list[list[str]]]:
             c = res.groups.get((robot, control, g.variant)) or res.groups.get(
                 (robot, control, DEFAULT_VARIANT)
             )
+            if c is not None and policy_learner(c) != policy_learner(g):
+                c = None  # a control counts only with the same policy learner
             pair = _common(g, c) if c is not None else None
             if pair is None:
                 continue
@@ -136,6 +157,7 @@ def verdict_rows(res: Results) -> tuple[list[str], list[list[str]]]:
             [
                 robot,
                 f"{g.variant} ({g.stats['mean']:.4g})",
+                policy_learner(g),
                 ", ".join(map(str, g.seeds)),
                 win,
                 control_text,
@@ -157,7 +179,10 @@ def verdict_markdown(res: Results) -> list[str]:
         markdown_table(header, rows),
         "",
         f"Per task: RPCL's row (the `{verdict_variant(res)}` variant, chosen on validation "
-        "states, where the suite has it; else the default) with its mean score. "
+        "states, where the suite has it; else the default) with its mean score, and a row "
+        f"for each other policy learner it ran with (variant `{verdict_variant(res)}-ppo` "
+        "...). *Policy learner*: the optimiser of θ (`ac`: Algorithm 1's actor-critic; "
+        "`ppo`, `sac`, `dqn`: stable-baselines3's, rpcl.sb3). "
         "*win / tie / loss*: paired per (seed, initial state) against the task's reference "
         "demonstrator; the win rate's interval resamples seeds, then states. "
         "*Best control*: the best of ρ = 0, constant reward and frozen reward on the seeds "

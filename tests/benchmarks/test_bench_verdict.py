@@ -94,6 +94,7 @@ def test_verdict_uses_the_recommended_variant_and_its_best_control(tmp_path):
     assert len(rows) == 1
     row = dict(zip(header, rows[0], strict=True))
     assert row["RPCL"].startswith("recommended")
+    assert row["policy learner"] == "ac"
     assert row["win / tie / loss vs demo [95 % CI of win]"].startswith("75 / 25 / 0 %")
     assert row["best control (same seeds)"].startswith("constant-reward")
     assert row["RPCL beats it? [95 % CI of Δ]"].startswith("yes")
@@ -253,3 +254,28 @@ def test_seeds_table_counts_the_seeds_that_succeed(tmp_path):
     csv = {(r["method"], r["variant"]): r for r in table.csv_rows()}
     assert csv[("rpcl", "recommended")]["seeds_succeeding"] == "2"
     assert "Seeds that succeed" in write_report(tmp_path, figures=False).read_text()
+
+
+def test_verdict_has_a_row_per_policy_learner_with_its_own_controls(tmp_path):
+    """A ``recommended-ppo`` RPCL group gets its own row naming PPO; the actor-critic's
+    controls are not its controls."""
+    fake_store(tmp_path)
+    with ResultStore(tmp_path) as store:
+        for seed in (0, 1):
+            store.write_cell(
+                key=("cartpole", "rpcl", "recommended-ppo", seed, "h"),
+                cell_id=f"rpcl-ppo-{seed}",
+                kind="train",
+                status="done",
+                cell={"config": {"policy_learner": "ppo"}, "demonstrator": "lqr-paper"},
+                evaluations=[_ev([600, 600, 600, 600])],
+                train={"reward_diagnostics": SHAPED, "validation": None, "episodes": 10},
+                error=None,
+                snapshots=[],
+            )
+    header, rows = verdict_rows(collect(tmp_path))
+    by_learner = {r[header.index("policy learner")]: r for r in rows}
+    assert set(by_learner) == {"ac", "ppo"}
+    ppo = dict(zip(header, by_learner["ppo"], strict=True))
+    assert ppo["RPCL"].startswith("recommended-ppo")
+    assert ppo["best control (same seeds)"] == "– (no control run)"
