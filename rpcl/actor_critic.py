@@ -1,10 +1,12 @@
-"""The advantage actor-critic every learning method shares (Section 3.3 of the paper).
+"""The advantage actor-critic (Section 3.3 of the paper): Algorithm 1's policy learner.
 
-One loop, top to bottom: roll out π_θ from a fresh initial state, score each transition
-with the method's reward, take one actor-critic step (Algorithm 1, lines 15-18), then let
-the method update its reward (``after_episode``). RPCL (``rpcl.learner``), AC with the
-environment reward, the controls and the IRL baselines differ only in
-:meth:`ActorCritic.step_rewards` and :meth:`ActorCritic.after_episode`.
+One episode, top to bottom: roll out π_θ from a fresh initial state, score each
+transition with a reward, take one actor-critic step (Algorithm 1, lines 15-18). It is
+the default policy learner of RPCL (``policy_learner="ac"``, :mod:`rpcl.policy_learner`:
+:meth:`ActorCritic.learn_episode` with a reward source of :mod:`rpcl.rewards`, θ⁺ roll-outs
+by :meth:`ActorCritic.plus_rollouts`). The IRL baselines GAIL and max-margin subclass it
+and run its own loop (:meth:`ActorCritic.train_episode`), defining the reward in
+:meth:`ActorCritic.step_rewards` and its update in :meth:`ActorCritic.after_episode`.
 """
 
 from __future__ import annotations

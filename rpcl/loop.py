@@ -1,6 +1,7 @@
 """The one training loop of every trainer: Algorithm 1's lines 11-14 around a method's step.
 
-:class:`rpcl.actor_critic.ActorCritic` (RPCL, its controls, GAIL, max-margin) steps one
+:class:`rpcl.learner.RPCL` (with any policy learner, and its controls) steps one episode
+of Algorithm 1, :class:`rpcl.actor_critic.ActorCritic` (GAIL, max-margin) one
 actor-critic episode; behaviour cloning and MaxEnt IRL step one epoch or one IRL iteration,
 and E (``config.episodes``) counts those.
 """
