@@ -44,15 +44,13 @@ def policy_learner(g: GroupResult) -> str:
 
 
 def rpcl_groups(res: Results, robot: str) -> list[GroupResult]:
-    """The RPCL groups of a task's verdict: :func:`rpcl_group`'s, then one per other policy
-    learner the suite ran it with (variant ``<verdict variant>-<learner>``, e.g.
-    ``recommended-ppo``)."""
+    """The RPCL groups of a task's verdict: :func:`rpcl_group`'s (if any), then one per
+    policy learner the suite ran the verdict variant with (variant
+    ``<verdict variant>-<learner>``, e.g. ``recommended-ppo``)."""
     first = rpcl_group(res, robot)
-    if first is None:
-        return []
-    out = [first]
+    out = [] if first is None else [first]
     for learner in POLICY_LEARNERS:
-        g = res.group(robot, "rpcl", f"{first.variant}-{learner}")
+        g = res.group(robot, "rpcl", f"{verdict_variant(res)}-{learner}")
         if g is not None and not g.stale:
             out.append(g)
     return out
