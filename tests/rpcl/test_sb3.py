@@ -123,3 +123,16 @@ def test_bad_policy_learner_input_is_one_line_exit_2_nothing_written(
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_policy_learner_that_is_not_installed_is_named(monkeypatch):
+    import sys
+
+    from rpcl.config import ConfigError
+    from rpcl.sb3 import check_policy_learner
+
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import fails
+    task = load_task("cartpole")
+    config = build_config(task, "ac-env", {}).replace(policy_learner="ppo")
+    with pytest.raises(ConfigError, match="needs stable-baselines3, which is not installed"):
+        check_policy_learner(task, config)
