@@ -2,11 +2,14 @@
 evaluation states: the measurements of docs/protocol.md, "Policy learners".
 
 ``python -m benchmarks.measure_policy_learners TASK METHOD LEARNER SEED [--episodes E]
-[--demonstrator NAME] [--set key=value ...] [--out DIR]`` prints one JSON line: the run's
+[--demonstrator NAME] [--set key=value ...] [--out DIR] [--versus NAME]`` prints one JSON
+line: the run's
 episodes and environment steps, then for the greedy final policy on the 200 validation
 states (``Task.validation_states``, for any choice of settings) and on the 1000 evaluation
 states (for the tables): the success rate, the mean score, and for the walker the fraction
-of states from which it went at least :data:`WALK_M` forward without falling.
+of states from which it went at least :data:`WALK_M` forward without falling; with
+``--versus``, its paired win rate against that demonstrator on the evaluation states.
+(Wiring, like ``rpcl.train``: it may import ``controllers``.)
 """
 
 from __future__ import annotations
@@ -42,6 +45,24 @@ def report(task_id: str, run: Path, states: np.ndarray) -> dict[str, Any]:
     return out
 
 
+def paired_win(task_id: str, run: Path, demonstrator: str) -> dict[str, float]:
+    """The run's greedy policy against ``demonstrator`` on the 1000 evaluation states,
+    paired by state: the fractions of states where it scores better, equal, worse."""
+    from controllers import load_demonstrator
+
+    task = load_task(task_id)
+    states = task.evaluation_states()
+    ours = rollout(task, load_policy(run, task), states).scores
+    theirs = rollout(task, load_demonstrator(demonstrator, task), states).scores
+    better = ours > theirs if task.higher_is_better else ours < theirs
+    return {
+        "versus": demonstrator,
+        "win": float(np.mean(better)),
+        "tie": float(np.mean(ours == theirs)),
+        "demonstrator_score_mean": float(np.mean(theirs)),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("task")
@@ -52,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--demonstrator", default=None)
     parser.add_argument("--set", action="append", default=[])
     parser.add_argument("--out", default=None)
+    parser.add_argument("--versus", default=None, help="a demonstrator to pair against")
     args = parser.parse_args(argv)
     from rpcl.train import train_run
 
@@ -82,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
         "validation": report(args.task, out, task.validation_states()),
         "evaluation": report(args.task, out, task.evaluation_states()),
     }
+    if args.versus:
+        row["paired"] = paired_win(args.task, out, args.versus)
     if "reward_diagnostics" in summary:
         row["reward_degenerate"] = summary["reward_diagnostics"].get("reward_degenerate")
     print(json.dumps(row), flush=True)
