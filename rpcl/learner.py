@@ -37,7 +37,13 @@ from rpcl.diagnostics import probe_actions, probe_observations, torch_inputs
 from rpcl.loop import TrainingLoop
 from rpcl.networks import RewardNet, action_features
 from rpcl.policy_learner import PolicyLearner
-from rpcl.rewards import NetworkReward, RewardSource, reward_source
+from rpcl.rewards import (
+    NetworkReward,
+    RewardSource,
+    reward_inputs,
+    reward_source,
+    transition_states,
+)
 from rpcl.rollout import DemonstrationSource, Trajectory, demonstrate_all, run_episode
 from rpcl.utility import FibonacciSchedule, eq8_weights, stereo_weights
 
@@ -422,10 +428,8 @@ class RPCL(TrainingLoop):
 
     def reward_features(self, traj: Trajectory) -> torch.Tensor:
         """Inputs of g for the transitions ``t = 0..T-1`` (the "reward index" option)."""
-        from rpcl.rewards import reward_inputs, transition_states
-
-        return reward_inputs(self.task, self.config, transition_states(self.config, traj),
-                             traj.actions)  # fmt: skip
+        states = transition_states(self.config, traj)
+        return reward_inputs(self.task, self.config, states, traj.actions)
 
     def step_rewards(self, traj: Trajectory) -> torch.Tensor:
         """The rewards the policy learns from on ``traj`` (the reward source's)."""
