@@ -113,7 +113,13 @@ def test_presets_parse_and_expand():
     assert ("mountaincar", "maxent", "default", 0) in train
     assert not any(t[:2] == ("cartpole", "maxent") for t in train)
     assert any("maxent skipped" in n for n in quick.notes)
-    assert not any(c.robot == "mountaincar-continuous" and c.kind == "train" for c in quick.cells)
+    # MountainCar-continuous trains only the PPO rows (AC does not reach its goal)
+    mcc = {
+        (c.method, c.variant, c.config["policy_learner"])
+        for c in quick.cells
+        if c.robot == "mountaincar-continuous" and c.kind == "train"
+    }
+    assert mcc == {("rpcl", "recommended-ppo", "ppo"), ("ac-env", "ppo", "ppo")}
     if "walker" in robots:  # registered on this installation
         assert {t[1] for t in train if t[0] == "walker"} == {"rpcl", "ac-env"}
     if "crazyflie" in robots:
@@ -132,13 +138,18 @@ def test_quick_preset_runs_the_papers_budgets():
     """The quick preset trains at the paper's budgets E (as the paper preset states them); only
     seeds, methods, evaluation states and the walker's K are cut: K = 150 φ steps per reward
     update, the stated reduction from the paper's 200 (the paper preset keeps 200) that fits
-    the 30 min target (presets/quick.toml, header)."""
+    the 30 min target (presets/quick.toml, header); and MountainCar-continuous' PPO rows run
+    E = 100 (the header states it). walker-fallcost is the walker with another env reward."""
     paper = [c for c in expand(load_suite("paper")).cells if c.method == "rpcl"]
     paper_e = {c.robot: c.episodes for c in paper}
     assert {c.config["reward_steps"] for c in paper if c.robot == "walker"} == {200}
     quick = [c for c in expand(load_suite("quick")).cells if c.method in ("rpcl", "ac-env")]
     assert quick
+    paper_e["walker-fallcost"] = paper_e["walker"]
     for cell in quick:
+        if cell.robot == "mountaincar-continuous":
+            assert cell.episodes == 100 and cell.config["policy_learner"] == "ppo", cell.label
+            continue
         assert cell.episodes == paper_e[cell.robot], cell.label
         if cell.robot == "walker":
             assert cell.config["reward_steps"] == 150, cell.label
