@@ -404,9 +404,16 @@ def cli_train(args: Any) -> int:
         f"{summary['episodes']} episodes",
     )
     print(
-        f"trained {summary['robot']} with {summary['method']} (seed {summary['seed']}): "
+        f"trained {summary['robot']} with {summary['method']}{_learner_text(summary)} "
+        f"(seed {summary['seed']}): "
         f"{steps}, {summary['env_steps']} env steps, "
         f"{summary['demonstrations']} demonstrations, {summary['wall_time_s']} s"
     )
     print(f"checkpoint: {Path(out) / CHECKPOINT_NAME}")
     return 0
+
+
+def _learner_text(summary: dict[str, Any]) -> str:
+    """``", policy learner ppo"`` for a run whose θ is not the actor-critic's, else ``""``."""
+    learner = summary.get("config", {}).get("policy_learner", "ac")
+    return "" if learner == "ac" else f", policy learner {learner}"
