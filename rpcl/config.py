@@ -153,7 +153,7 @@ class RPCLConfig:
     # the task's batched vector environment (rpcl.vec_env). ``sb3`` holds their keyword
     # arguments (``--set sb3.n_steps=1024``), checked against the algorithm's constructor.
     policy_learner: str = "ac"
-    sb3: dict[str, Any] = field(default_factory=dict)
+    sb3: dict[str, Any] = field(default_factory=dict, hash=False)  # a dict: not hashable
 
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
