@@ -15,7 +15,10 @@ present; all of them must be there to resume training (``resume=True`` in
 Fields a table does not list are left to the learner (they are not read here).
 
 Adding a learner kind is one entry in :data:`LEARNER_KINDS` (the fields its
-``state_dict`` writes, most often ``{**ACTOR_CRITIC, ...}``).
+``state_dict`` writes, most often ``{**ACTOR_CRITIC, ...}``). An RPCL state's table is its
+policy learner's fields (``config.policy_learner``: :data:`ACTOR_CRITIC` or
+:data:`SB3_POLICY`) with the reward learner's (:data:`REWARD_LEARNER`), from
+:data:`RPCL_BY_POLICY_LEARNER`.
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ __all__ = [
     "LEARNER_KINDS",
     "MAX_COUNT",
     "MAX_SCHEDULE_INDEX",
+    "REWARD_LEARNER",
+    "RPCL_BY_POLICY_LEARNER",
+    "SB3_POLICY",
     "SNAPSHOT",
     "Field",
     "check_learner_state",
@@ -192,20 +198,53 @@ ACTOR_CRITIC: dict[str, Field] = {
     "demonstrations_used": Field(_count),
 }
 
+# rpcl.sb3.SB3PolicyLearner.state_dict beside RPCL's own fields: the SB3 policy's tensors,
+# its optimisers, counters and generators (never SB3's pickled zip)
+SB3_POLICY: dict[str, Field] = {
+    **_POLICY,
+    "seed": Field(_integer),
+    "sb3_optimizers": Field(
+        lambda v: (
+            None
+            if isinstance(v, dict) and all(_optimizer(o) is None for o in v.values())
+            else "expected a table of optimiser states"
+        )
+    ),
+    "sb3_log_ent_coef": Field(
+        _optional(lambda v: None if isinstance(v, torch.Tensor) else "expected a tensor")
+    ),
+    "sb3_num_timesteps": Field(_count),
+    "sb3_n_updates": Field(_count),
+    "rng": Field(_numpy_rng),
+    "s0_rng": Field(_numpy_rng),
+    "torch_rng": Field(_torch_rng),
+    "env_steps": Field(_count),
+    "demonstrator_env_steps": Field(_optional(_count)),
+    "demonstrations_used": Field(_count),
+}
+
+# rpcl.learner.RewardLearner.state_dict: φ, its optimiser, F's index, ρ, D and M
+REWARD_LEARNER: dict[str, Field] = {
+    "reward": Field(_weights),
+    "reward_opt": Field(_optimizer),
+    "schedule_index": Field(_int_in(0, MAX_SCHEDULE_INDEX)),
+    "rho": Field(_probability),
+    "reward_updates": Field(_count),
+    "margins": Field(_numbers),
+    "inventory": Field(_inventory),
+    "inventory_position": Field(_count),
+}
+
+# rpcl.learner.RPCL (also the policy learners on the env reward and the controls): its
+# policy learner's fields (``config.policy_learner``) and the reward learner's
+RPCL_BY_POLICY_LEARNER: dict[str, dict[str, Field]] = {
+    "ac": {**ACTOR_CRITIC, **REWARD_LEARNER},
+    **{name: {**SB3_POLICY, **REWARD_LEARNER} for name in ("ppo", "sac", "dqn")},
+}
+
 LEARNER_KINDS: dict[str, dict[str, Field]] = {
     "ActorCritic": ACTOR_CRITIC,  # the shared actor-critic on its own
-    # rpcl.learner.RPCL (also AC with the env reward and the controls)
-    "RPCL": {
-        **ACTOR_CRITIC,
-        "reward": Field(_weights),
-        "reward_opt": Field(_optimizer),
-        "schedule_index": Field(_int_in(0, MAX_SCHEDULE_INDEX)),
-        "rho": Field(_probability),
-        "reward_updates": Field(_count),
-        "margins": Field(_numbers),
-        "inventory": Field(_inventory),
-        "inventory_position": Field(_count),
-    },
+    "RPCL": RPCL_BY_POLICY_LEARNER["ac"],  # with another policy learner: by its name
     # rpcl.baselines.gail.GAIL
     "GAIL": {
         **ACTOR_CRITIC,
@@ -282,6 +321,15 @@ def check_learner_state(state: Mapping[str, Any], resume: bool = False) -> str |
         )
     else:
         table = LEARNER_KINDS[kind]
+    config = state.get("config")
+    if kind == "RPCL" and isinstance(config, dict) and "policy_learner" in config:
+        learner = config["policy_learner"]
+        if not isinstance(learner, str) or learner not in RPCL_BY_POLICY_LEARNER:
+            return (
+                f"learner.config.policy_learner {_short(learner)} is not a policy learner "
+                f"this package knows; known: {', '.join(sorted(RPCL_BY_POLICY_LEARNER))}"
+            )
+        table = RPCL_BY_POLICY_LEARNER[learner]
     for name, spec in table.items():
         if name not in state:
             if resume or spec.evaluate:

@@ -81,7 +81,12 @@ def build_config(task: Task, method: str, overrides: dict[str, Any]) -> RPCLConf
         return baselines.baseline_config(task, method, overrides)[0]
     if method not in METHODS:
         raise RobotError(f"unknown method {method!r}; choose one of {sorted(available_methods())}")
-    return default_config(task.name, **{**METHODS[method], **overrides})
+    config = default_config(task.name, **{**METHODS[method], **overrides})
+    if config.policy_learner != "ac" or config.sb3:  # the SB3 learner fits the task
+        from rpcl.sb3 import check_policy_learner
+
+        check_policy_learner(task, config)
+    return config
 
 
 def make_demonstrations(task: Task, demonstrator: str | None, config: RPCLConfig, seed: int):
@@ -250,6 +255,8 @@ def train_run(
     try:
         result = learner.train(callback=on_episode)
     except BaseException as exc:
+        if hasattr(learner, "close"):
+            learner.close()
         curve.close()
         if bar is not None:
             bar.close()
@@ -264,6 +271,8 @@ def train_run(
         )
         raise RobotError(f"training diverged at episode {learner.episode}: {exc}; {kept}") from exc
     checkpoint()
+    if hasattr(learner, "close"):
+        learner.close()
     curve.close()
     if bar is not None:
         bar.close()
@@ -341,12 +350,18 @@ def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[st
     return out
 
 
+# Options added since runs were first stored, at their defaults: a run stored before an
+# option existed is the same run as one holding its default.
+ADDED_OPTIONS: dict[str, Any] = {"policy_learner": "ac", "sb3": {}}
+
+
 def _same_run(saved: dict[str, Any], meta: dict[str, Any]) -> bool:
     """Same run up to its length: E may grow on resume, nothing else may change (a retired
     option held at its one value, :data:`rpcl.config.RETIRED_OPTIONS`, is no change)."""
 
     def kept(k: str, v: Any) -> bool:
-        return k != "episodes" and not (k in RETIRED_OPTIONS and v == RETIRED_OPTIONS[k])
+        at_one_value = {**RETIRED_OPTIONS, **ADDED_OPTIONS}
+        return k != "episodes" and not (k in at_one_value and v == at_one_value[k])
 
     def key(m: dict[str, Any]) -> dict[str, Any]:
         return {**m, "config": {k: v for k, v in m.get("config", {}).items() if kept(k, v)}}
@@ -393,9 +408,16 @@ def cli_train(args: Any) -> int:
         f"{summary['episodes']} episodes",
     )
     print(
-        f"trained {summary['robot']} with {summary['method']} (seed {summary['seed']}): "
+        f"trained {summary['robot']} with {summary['method']}{_learner_text(summary)} "
+        f"(seed {summary['seed']}): "
         f"{steps}, {summary['env_steps']} env steps, "
         f"{summary['demonstrations']} demonstrations, {summary['wall_time_s']} s"
     )
     print(f"checkpoint: {Path(out) / CHECKPOINT_NAME}")
     return 0
+
+
+def _learner_text(summary: dict[str, Any]) -> str:
+    """``", policy learner ppo"`` for a run whose θ is not the actor-critic's, else ``""``."""
+    learner = summary.get("config", {}).get("policy_learner", "ac")
+    return "" if learner == "ac" else f", policy learner {learner}"

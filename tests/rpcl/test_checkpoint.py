@@ -371,24 +371,36 @@ def test_a_checkpoint_that_cannot_be_written_is_one_oserror(tmp_path, monkeypatc
 
 
 @pytest.mark.parametrize(
-    ("method", "robot", "demonstrator"),
-    [("rpcl", "cartpole", "lqr"), ("ac-env", "cartpole", "lqr"), ("bc", "cartpole", "lqr"),
-     ("gail", "cartpole", "lqr"), ("max-margin", "cartpole", "lqr"),
-     ("maxent", "mountaincar", "energy")],
+    ("method", "robot", "demonstrator", "overrides"),
+    [("rpcl", "cartpole", "lqr", None), ("ac-env", "cartpole", "lqr", None),
+     ("rpcl", "cartpole", "lqr", {"policy_learner": "ppo"}),
+     ("ac-env", "cartpole", "lqr", {"policy_learner": "dqn"}),
+     ("ac-env", "cartpole-continuous", "lqr", {"policy_learner": "sac"}),
+     ("bc", "cartpole", "lqr", None), ("gail", "cartpole", "lqr", None),
+     ("max-margin", "cartpole", "lqr", None),
+     ("maxent", "mountaincar", "energy", {"demo_episodes": 2})],
 )  # fmt: skip
-def test_every_learner_kind_s_own_state_passes_its_table(tmp_path, method, robot, demonstrator):
-    """Each table of rpcl.learner_state describes what its learner's state_dict writes."""
-    from rpcl.learner_state import LEARNER_KINDS, check_learner_state
+def test_every_learner_kind_s_own_state_passes_its_table(
+    tmp_path, method, robot, demonstrator, overrides
+):
+    """Each table of rpcl.learner_state describes what its learner's state_dict writes
+    (RPCL's, with each policy learner)."""
+    from rpcl.learner_state import LEARNER_KINDS, RPCL_BY_POLICY_LEARNER, check_learner_state
     from rpcl.train import train_run
 
     out = tmp_path / method
     train_run(robot, method=method, demonstrator=demonstrator, episodes=2, out=out,
-              progress=False, snapshots=2, overrides={"demo_episodes": 2} if method == "maxent"
-              else None)  # fmt: skip
+              progress=False, snapshots=2, overrides=overrides)  # fmt: skip
     state = load_checkpoint(out, resume=True)["learner"]
     assert state["kind"] in LEARNER_KINDS
-    assert set(LEARNER_KINDS[state["kind"]]) <= set(state)
+    table = LEARNER_KINDS[state["kind"]]
+    if state["kind"] == "RPCL":
+        table = RPCL_BY_POLICY_LEARNER[state["config"]["policy_learner"]]
+    assert set(table) <= set(state)
     assert check_learner_state(state, resume=True) is None
+    wrong = {**state, "config": {**state["config"], "policy_learner": "a2c"}}
+    if state["kind"] == "RPCL":
+        assert "policy_learner 'a2c' is not a policy learner" in check_learner_state(wrong)
     for snapshot in (out / "snapshots").glob("*.pt"):
         load_checkpoint(snapshot)  # a snapshot passes the evaluation check
 
