@@ -150,7 +150,7 @@ def split_task_id(task_id: str) -> tuple[str, str | None]:
 def _split(
     task_id: str, classes: dict[str, type[Task]], problems: dict[str, list[str]]
 ) -> tuple[str, str | None]:
-    task_id = task_id.removesuffix(ABSORBING_SUFFIX)
+    task_id = _version(task_id, classes)[0]
     if task_id in classes:
         return task_id, None
     name, _, variant = task_id.rpartition("-")
@@ -161,6 +161,18 @@ def _split(
             raise RobotError("\n".join(problems[candidate]))
     ids = _task_ids(classes)
     raise RobotError(f"unknown robot {task_id!r}; registered tasks: {', '.join(ids)}")
+
+
+def _version(task_id: str, classes: dict[str, type[Task]]) -> tuple[str, str | None]:
+    """``"crazyflie-continuous-shaped-absorbing"`` -> ``("crazyflie-continuous", "shaped")``:
+    the id without its version and ``-absorbing`` suffixes, and the version (``None``: the
+    robot's first definition)."""
+    base = task_id.removesuffix(ABSORBING_SUFFIX)
+    head, _, last = base.rpartition("-")
+    for name, cls in classes.items():
+        if last in cls.versions and (head == name or head.startswith(f"{name}-")):
+            return head, last
+    return base, None
 
 
 def is_absorbing(task_id: str) -> bool:
@@ -178,6 +190,7 @@ def _task_ids(classes: dict[str, type[Task]]) -> list[str]:
     for name, cls in classes.items():
         variants = list(cls.actions)
         base = [name, *(f"{name}-{v}" for v in variants[1:])]
+        base += [f"{b}-{version}" for version in cls.versions for b in base]
         ids.extend(base)
         if getattr(cls, "supports_absorbing", False):
             ids.extend(b + ABSORBING_SUFFIX for b in base)
@@ -185,7 +198,7 @@ def _task_ids(classes: dict[str, type[Task]]) -> list[str]:
 
 
 def load_task(task_id: str, **kwargs) -> Task:
-    """Build the task named ``robot``, ``robot-variant`` or ``robot[-variant]-absorbing`` and
+    """Build the task named ``robot[-variant][-version][-absorbing]`` and
     check it against its model (observation size, its variant's ``step`` on valid actions;
     :func:`robots.checks.check_task`). A robot the plug-in checks left out raises their
     messages."""
@@ -197,6 +210,9 @@ def load_task(task_id: str, **kwargs) -> Task:
     if "model_path" not in kwargs and model_path is not None and not Path(model_path).is_file():
         raise_problems(check_model_file(classes[name], None))
     task = classes[name](variant, **kwargs)
+    version = _version(task_id, classes)[1]
+    if version is not None:
+        task.use_version(version)
     raise_problems(check_task(task, batch_size=1, variants=(task.variant,)))
     if is_absorbing(task_id):
         try:

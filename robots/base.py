@@ -140,6 +140,11 @@ class Task(ABC):
     supports_absorbing: ClassVar[bool] = False
     absorbing_reward: ClassVar[float] = 0.0
     absorbing: bool = False  # set per instance by :meth:`make_absorbing`
+    # Other definitions of the task's environment reward and rules (task id
+    # ``<robot>[-variant]-<version>[-absorbing]``): version -> what it changes, one line.
+    # ``version`` is ``None`` for the robot's first definition.
+    versions: ClassVar[dict[str, str]] = {}
+    version: str | None = None  # set per instance by :meth:`use_version`
 
     def __init__(self, variant: str | None = None) -> None:
         variant = variant or next(iter(self.actions))
@@ -161,21 +166,33 @@ class Task(ABC):
         self.absorbing = True
         return self
 
+    def use_version(self, version: str) -> Task:
+        """Switch this task to another definition of its reward (see ``versions``)."""
+        if version not in self.versions:
+            raise RobotError(
+                f"robot {self.name!r} has no version {version!r}; "
+                f"choose one of {sorted(self.versions) or 'none'}"
+            )
+        self.version = version
+        return self
+
     # -- identity -----------------------------------------------------------------------
     @property
     def task_id(self) -> str:
-        """``name`` for the default variant, ``name-variant`` otherwise; ``-absorbing`` is
-        appended for the termination-free version."""
-        default = next(iter(self.actions))
-        base = self.name if self.variant == default else f"{self.name}-{self.variant}"
-        return base + (ABSORBING_SUFFIX if self.absorbing else "")
+        """``name`` for the default variant, ``name-variant`` otherwise; then ``-version``
+        for another reward version, and ``-absorbing`` for the termination-free version."""
+        return self.name + self._id_suffix
 
     @property
     def gym_id(self) -> str:
+        return f"rpcl/{self.env_name}{self._id_suffix}-v0"
+
+    @property
+    def _id_suffix(self) -> str:
         default = next(iter(self.actions))
         suffix = "" if self.variant == default else f"-{self.variant}"
-        suffix += ABSORBING_SUFFIX if self.absorbing else ""
-        return f"rpcl/{self.env_name}{suffix}-v0"
+        suffix += f"-{self.version}" if self.version else ""
+        return suffix + (ABSORBING_SUFFIX if self.absorbing else "")
 
     def absorbed_steps(self, length: int, ended: bool) -> int:
         """Steps an episode of ``length`` control steps spends absorbed in its terminal

@@ -285,14 +285,15 @@ class RobotEnv(gym.Env):
 
 
 def register_envs() -> list[str]:
-    """Register ``rpcl/<Robot>[-variant][-absorbing]-v0`` for every robot, variant and
-    termination-free version; return the ids."""
+    """Register ``rpcl/<Robot>[-variant][-version][-absorbing]-v0`` for every robot, variant,
+    reward version and termination-free version; return the ids."""
     ids = []
     for name, cls in robot_classes().items():
         for variant in cls.actions:
             suffix = "" if variant == next(iter(cls.actions)) else f"-{variant}"
-            versions = [suffix, suffix + ABSORBING_SUFFIX] if cls.supports_absorbing else [suffix]
-            for version in versions:
+            rewards = [suffix, *(f"{suffix}-{v}" for v in cls.versions)]
+            absorbing = [s + ABSORBING_SUFFIX for s in rewards] if cls.supports_absorbing else []
+            for version in rewards + absorbing:
                 env_id = f"rpcl/{cls.env_name}{version}-v0"
                 if env_id not in gym.registry:
                     gym.register(

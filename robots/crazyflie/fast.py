@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from robots.crazyflie import attitude as _attitude
+from robots.crazyflie import reward as _reward
 from robots.mujoco_task import c_mj_step
 
 
@@ -87,6 +88,15 @@ def kernel() -> Callable:
         return substeps, airborne
 
     return period
+
+
+@cache
+def outcome() -> Callable:
+    """:func:`robots.crazyflie.reward.outcome` compiled for floats: the one copy's success,
+    failure and environment reward from the same source as the batch's."""
+    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
+    glide = numba.njit(cache=False)(_reward.glide_distance)
+    return _compiled(_reward.outcome, _rotation_columns=rotation, glide_distance=glide)
 
 
 def contact_height(model: mujoco.MjModel, body: int, floor: int) -> float:

@@ -35,6 +35,7 @@ import mujoco
 import numpy as np
 
 from robots.base import ActionSpec, RobotError, StepResult
+from robots.crazyflie import reward
 from robots.crazyflie.attitude import attitude_thrusts, quat_to_rot
 from robots.mujoco_task import (
     MujocoSimulator,
@@ -240,6 +241,29 @@ class Crazyflie(MujocoTask):
     score_cap = None
     supports_absorbing = True  # `<task>-absorbing`: see README.md
 
+    # The environment reward (README.md, "Environment reward"; only AC with the environment
+    # reward and the evaluation's returns see it): the coefficients of reward.outcome.
+    # `crazyflie` keeps the first one: -0.01 x the distance to the goal every step, +10 for a
+    # landing inside the circle, -10 for a failure.
+    reward_coefficients: ClassVar[dict[str, float]] = {
+        "distance_cost": 0.01, "landing_bonus": 10.0, "failure_cost": 10.0, "discount": 0.99,
+    }  # fmt: skip
+    versions: ClassVar[dict[str, str]] = {
+        "shaped": "environment reward: a cost on time, a potential on the distance to the "
+        "glide path to the goal (its optimum is the earliest landing; README.md)",
+    }
+    # What each version changes in reward_coefficients.
+    version_rewards: ClassVar[dict[str, dict[str, float]]] = {
+        "shaped": {
+            "distance_cost": 0.0,
+            "time_cost": 0.01,
+            "shaping_gain": 1.0,
+            "glide_height": 0.2,
+            "glide_radius": 0.2,
+            "height_weight": 2.0,
+        },
+    }
+
     def probe_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The reward diagnostics' probe box: the flight region from the start (x ≈ −1.2 m)
         to the goal, 0-1 m high, at velocities up to the set-point bound."""
@@ -409,6 +433,7 @@ class Crazyflie(MujocoTask):
                 failed=np.array([failed]),
                 reached=np.array([reached]),
             )
+        before = sim.get_state()[:, POSITION]
         tracking = self.variant != "thrust"
         if tracking:
             v_ref = self.velocity_setpoint(action)
@@ -426,7 +451,7 @@ class Crazyflie(MujocoTask):
             z = sim.qpos[:, Z] - sim.offset[:, Z]
             sim.airborne |= z > self.takeoff_height
             touched |= sim.airborne & sim.on_floor()
-        return self._outcome(sim, touched)
+        return self._outcome(sim, touched, before)
 
     def step_one(
         self, sim: CrazyflieSimulator, action: np.ndarray
@@ -434,16 +459,20 @@ class Crazyflie(MujocoTask):
         """:meth:`step` of the one copy through the compiled control period (fast.py)."""
         if not (sim.batch_size == 1 and sim.native and self.compiled_one_copy):
             return super().step_one(sim, action)
+        before = sim.flat_qpos[POSITION].tolist()
         if self.variant == "thrust":
             sim.apply_thrust(self.thrust_from_action(action))  # the motors' ctrl, held
             touched = self._one_copy_period(sim, None)
         else:
             touched = self._one_copy_period(sim, self.velocity_setpoint(action)[0])
-        outcome = self._one_copy_outcome(sim, touched)
-        if outcome is None:  # a non-finite state: the batch code's nan_to_num
-            r = self._outcome(sim, np.array([touched]))
+        qpos, qvel = sim.flat_qpos.tolist(), sim.flat_qvel.tolist()
+        if not all(map(math.isfinite, qpos + qvel)):  # the batch code's nan_to_num
+            r = self._outcome(sim, np.array([touched]), np.array([before]))
             return float(r.reward[0]), 0.0, bool(r.failed[0]), bool(r.reached[0])
-        return outcome
+        reward_, failed, reached = self._compiled_outcome(
+            *qpos[:7], touched, True, *before, self.reward_rule
+        )
+        return float(reward_), 0.0, bool(failed), bool(reached)
 
     def observe_one(self, sim: CrazyflieSimulator) -> np.ndarray:
         """The one copy's ``(x, y, z, vx, vy, vz)``, read from ``qpos``/``qvel`` (offset 0)."""
@@ -451,24 +480,41 @@ class Crazyflie(MujocoTask):
         vx, vy, vz = sim.flat_qvel[LINEAR_DOF].tolist()
         return np.array([[x, y, z, vx, vy, vz]])
 
-    def _outcome(self, sim: CrazyflieSimulator, touched: np.ndarray) -> StepResult:
-        """End-of-period tests of a batch: landing, failure, the environment reward."""
-        B = sim.batch_size
+    def _outcome(
+        self, sim: CrazyflieSimulator, touched: np.ndarray, before: np.ndarray
+    ) -> StepResult:
+        """End-of-period tests of a batch and its environment reward (:func:`reward.outcome`);
+        ``before`` holds the positions ``(B, 3)`` at the start of the period."""
         state = sim.get_state()
-        pos = state[:, POSITION]
-        R = quat_to_rot(state[:, QUATERNION])
         finite = np.all(np.isfinite(state), axis=1)
-        tipped = R[:, 2, 2] < np.cos(self.max_tilt)
-        out = np.abs(pos[:, :2]).max(axis=1) > self.box_half_width
-        out |= pos[:, 2] > self.box_ceiling
-        inside = np.hypot(pos[:, 0], pos[:, 1]) <= self.landing_radius
-        reached = touched & inside & ~tipped & finite
-        failed = ~reached & (touched | tipped | out | ~finite)
-        # The environment reward (only the AC-with-env-reward baseline sees it): a small cost of
-        # the distance to the goal every step, +10 for a landing in the circle, -10 for failure.
-        dist = np.linalg.norm(np.nan_to_num(pos) - np.asarray(self.goal), axis=1)
-        reward = -0.01 * dist + 10.0 * reached - 10.0 * failed
-        return StepResult(reward=reward, score=np.zeros(B), failed=failed, reached=reached)
+        x, y, z = np.nan_to_num(state[:, POSITION]).T
+        qw, qx, qy, qz = state[:, QUATERNION].T
+        reward_, failed, reached = reward.outcome(
+            x, y, z, qw, qx, qy, qz, touched, finite, *before.T, self.reward_rule
+        )
+        return StepResult(
+            reward=reward_, score=np.zeros(sim.batch_size), failed=failed, reached=reached
+        )
+
+    def use_version(self, version: str) -> Crazyflie:
+        super().use_version(version)
+        self.__dict__.pop("reward_rule", None)  # the rule is read from the version
+        return self
+
+    @cached_property
+    def reward_rule(self) -> np.ndarray:
+        """The success geometry and environment reward of this version, as the vector
+        :func:`reward.outcome` reads (its indices are :mod:`robots.crazyflie.reward`'s)."""
+        rule = np.zeros(reward.RULE_SIZE)
+        rule[[reward.GOAL_X, reward.GOAL_Y, reward.GOAL_Z]] = self.goal
+        rule[reward.LANDING_RADIUS] = self.landing_radius
+        rule[reward.COS_MAX_TILT] = np.cos(self.max_tilt)
+        rule[reward.BOX_HALF_WIDTH] = self.box_half_width
+        rule[reward.BOX_CEILING] = self.box_ceiling
+        coefficients = {**self.reward_coefficients, **self.version_rewards.get(self.version, {})}
+        for field, value in coefficients.items():
+            rule[getattr(reward, field.upper())] = value
+        return rule
 
     # The one-copy control period runs compiled (robots/crazyflie/fast.py): the same numbers
     # as the loop in step(), without ~150 NumPy calls per substep. False forces the loop.
@@ -512,33 +558,6 @@ class Crazyflie(MujocoTask):
         sim.airborne[0] = airborne
         return touched
 
-    def _one_copy_outcome(
-        self, sim: CrazyflieSimulator, touched: bool
-    ) -> tuple[float, float, bool, bool] | None:
-        """The end-of-period tests of :meth:`step` on the one copy, in floats.
-
-        The same expressions as the batch's (the written-out ``R[2, 2]``, ``np.hypot``, the
-        distance's sum in the order NumPy's reduction takes), checked equal by
-        ``tests/robots/test_crazyflie_fast.py``; ``None`` for a non-finite state, which the batch
-        code handles (``nan_to_num``).
-        """
-        qpos, qvel = sim.flat_qpos.tolist(), sim.flat_qvel.tolist()
-        if not all(map(math.isfinite, qpos + qvel)):
-            return None
-        x, y, z, qw, qx, qy, qz = qpos
-        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        rx, ry = qx / n, qy / n
-        tipped = 1 - 2 * (rx * rx + ry * ry) < self._cos_max_tilt
-        out = max(abs(x), abs(y)) > self.box_half_width or z > self.box_ceiling
-        inside = float(np.hypot(x, y)) <= self.landing_radius
-        reached = touched and inside and not tipped
-        failed = not reached and (touched or tipped or out)
-        gx, gy, gz = self.goal
-        dx, dy, dz = x - gx, y - gy, z - gz
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        reward = -0.01 * dist + 10.0 * float(reached) - 10.0 * float(failed)
-        return reward, 0.0, failed, reached
-
     @cached_property
     def _period_kernel(self) -> Any:
         from robots.crazyflie import fast  # numba compiles it on first use (~1-4 s)
@@ -546,8 +565,10 @@ class Crazyflie(MujocoTask):
         return fast.kernel()
 
     @cached_property
-    def _cos_max_tilt(self) -> float:
-        return float(np.cos(self.max_tilt))
+    def _compiled_outcome(self) -> Any:
+        from robots.crazyflie import fast
+
+        return fast.outcome()
 
     _no_setpoint = np.zeros(3)
 
