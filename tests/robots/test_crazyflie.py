@@ -269,3 +269,107 @@ def test_the_written_out_rotation_is_scipys() -> None:
     quat = rng.normal(size=(500, 4)) * rng.uniform(0.5, 2.0, (500, 1))
     expected = Rotation.from_quat(quat, scalar_first=True).as_matrix()
     np.testing.assert_allclose(quat_to_rot(quat), expected, rtol=0, atol=1e-12)
+
+
+# -- the environment reward, written once (robots/crazyflie/reward.py) ----------------------------
+@pytest.mark.parametrize("task_id", ["crazyflie", "crazyflie-shaped"])
+def test_one_outcome_function_for_arrays_and_the_compiled_floats(task_id: str) -> None:
+    """The batch's reward.outcome on arrays and its compiled twin on floats (step_one's) give
+    the same rewards and flags, bit for bit, on random states, touches and previous positions."""
+    from robots.crazyflie import fast, reward
+
+    task = load_task(task_id)
+    rng = np.random.default_rng(7)
+    n = 400
+    state = random_states(rng, n)
+    state[:, :3] *= (3.5, 3.5, 3.0)  # some out of the box
+    state[: n // 2, 2] = np.abs(state[: n // 2, 2]) * 0.01  # some on the floor
+    state[::7, :2] *= 0.05  # some inside the circle
+    touched = rng.random(n) < 0.5
+    before = state[:, :3] + rng.normal(0, 0.01, (n, 3))
+    cols = (*state[:, :7].T, touched, np.ones(n, dtype=bool), *before.T, task.reward_rule)
+    batch = reward.outcome(*cols)
+    compiled = fast.outcome()
+    for i in range(n):
+        one = compiled(*state[i, :7], touched[i], True, *before[i], task.reward_rule)
+        assert one[0] == batch[0][i] and (one[1], one[2]) == (batch[1][i], batch[2][i])
+    assert batch[2].any() and batch[1].any() and not (batch[1] | batch[2]).all()
+
+
+@pytest.mark.parametrize("task_id", ["crazyflie-shaped", "crazyflie-continuous-shaped"])
+def test_step_paths_give_the_same_rewards(task_id: str, monkeypatch) -> None:
+    """A flight to a landing: the compiled one-copy step equals the NumPy loop bit for bit, and a
+    batch of copies (rotor forces as body forces) the single copies to rounding."""
+    from controllers import load_demonstrator
+    from rpcl.evaluation import rollout
+
+    task = load_task(task_id)
+    policy = load_demonstrator("pi", task)
+    s0 = task.sample_initial_states(task.training_rng(6), 3)
+    runs = {}
+    for compiled in (False, True):
+        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        runs[compiled] = [rollout(task, policy, s[None], record=True) for s in s0]
+    batch = rollout(task, policy, s0, record=True)
+    for i, (slow, fast) in enumerate(zip(runs[False], runs[True], strict=True)):
+        assert np.array_equal(slow.rewards[0], fast.rewards[0])
+        assert fast.success[0] and fast.lengths[0] < task.time_limit  # a landing
+        assert batch.lengths[i] == fast.lengths[0]
+        np.testing.assert_allclose(batch.rewards[i], fast.rewards[0], rtol=0, atol=1e-9)
+
+
+def test_the_shaped_reward_by_hand() -> None:
+    """crazyflie-shaped: -time cost + k (γ Φ(p') - Φ(p)), Φ = -(d + w |z - h(d)|), and the
+    landing bonus; crazyflie keeps -0.01 x the distance."""
+    from robots.crazyflie import reward
+
+    task = load_task("crazyflie-shaped")
+    rule = task.reward_rule
+    k, gamma, h, w = (rule[i] for i in (reward.SHAPING_GAIN, reward.DISCOUNT,
+                                        reward.GLIDE_HEIGHT, reward.HEIGHT_WEIGHT))  # fmt: skip
+    assert reward.glide_distance(0.0, 0.0, 0.0, rule) == 0.0  # on the floor at the goal
+    assert reward.glide_distance(-1.0, 0.0, h, rule) == pytest.approx(1.0)  # on the path
+    assert reward.glide_distance(-1.0, 0.0, 0.0, rule) == pytest.approx(1.0 + w * h)
+    up = (1.0, 0.0, 0.0, 0.0)
+    r, failed, reached = reward.outcome(-1.0, 0.0, 0.1, *up, False, True, -1.0, 0.0, 0.05, rule)
+    before, after = 1.0 + w * (h - 0.05), 1.0 + w * (h - 0.1)
+    assert r == pytest.approx(-0.01 + k * (before - gamma * after)) and not (failed or reached)
+    r, failed, reached = reward.outcome(0.1, 0.0, 0.0, *up, True, True, 0.1, 0.0, 0.01, rule)
+    assert reached and not failed
+    before, after = 0.1 + w * (0.1 - 0.01), 0.1 + w * 0.1  # the path is 0.1 m high at d = 0.1 m
+    assert r == pytest.approx(10.0 - 0.01 + k * (before - gamma * after))
+    old = load_task("crazyflie").reward_rule
+    r, _, _ = reward.outcome(0.3, 0.4, 0.0, *up, False, True, 0.0, 0.0, 0.0, old)
+    assert r == pytest.approx(-0.01 * 0.5)
+
+
+def test_the_shaped_version_passes_the_env_checkers() -> None:
+    """gymnasium's and stable-baselines3's environment checkers on rpcl/Crazyflie-shaped-v0."""
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    from rpcl.envs import register_envs
+
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    register_envs()
+    task = load_task("crazyflie-shaped")
+    assert task.gym_id == "rpcl/Crazyflie-shaped-v0" and task.task_id == "crazyflie-shaped"
+    for variant in ("", "-continuous"):
+        env = gym.make(f"rpcl/Crazyflie{variant}-shaped-v0")
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_env_checker.check_env(env.unwrapped, warn=True)
+        env.close()
+
+
+def test_versions_are_task_ids() -> None:
+    """robot[-variant][-version][-absorbing]: every part reaches the task."""
+    from robots import split_task_id, task_ids
+
+    task = load_task("crazyflie-thrust-shaped-absorbing")
+    assert (task.variant, task.version, task.absorbing) == ("thrust", "shaped", True)
+    assert task.task_id == "crazyflie-thrust-shaped-absorbing"
+    assert split_task_id("crazyflie-continuous-shaped") == ("crazyflie", "continuous")
+    assert load_task("crazyflie").version is None
+    assert "crazyflie-shaped" in task_ids() and "crazyflie-shaped-absorbing" in task_ids()
+    with pytest.raises(RobotError, match="no version"):
+        load_task("crazyflie").use_version("bumpy")
