@@ -60,7 +60,7 @@ class DroneModel:
     @classmethod
     def from_task(cls, task: Task) -> DroneModel:
         """Read the model of ``task`` (a :class:`robots.crazyflie.task.Crazyflie`)."""
-        from robots.crazyflie.task import rotor_wrenches
+        from robots.crazyflie.rotors import rotor_wrenches
 
         pin_model = task.pinocchio_model()
         if pin_model is None or pin_model.nv != 6:
