@@ -49,8 +49,9 @@ class SB3Policy:
     def __init__(self, model: Any) -> None:
         self.model = model
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)
+    def act(self, observation: np.ndarray, state: np.ndarray) -> np.ndarray:
+        obs = np.asarray(observation, dtype=np.float32)
+        action, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(action)
 
     def reset(self, *args: Any) -> None:
@@ -92,7 +93,9 @@ def run_sb3(learner: str, task_id: str, seed: int, at: list[int], out: Path) -> 
                 self.pending.pop(0)
             return bool(self.pending)
 
-    model.learn(total_timesteps=10**9, callback=Milestones())
+    # The budget's upper bound (every episode to the time limit): DQN's exploration schedule
+    # is a fraction of it; training stops at the last milestone, usually before.
+    model.learn(total_timesteps=max(at) * task.time_limit, callback=Milestones())
 
 
 def run_ac(task_id: str, seed: int, at: list[int], out: Path, runs: Path, sets: list[str]) -> None:
@@ -130,6 +133,56 @@ def run_ac(task_id: str, seed: int, at: list[int], out: Path, runs: Path, sets: 
         _append(out, point)
 
 
+class Scripted:
+    """Discrete-action drone policies whose returns show a reward's optimum (README.md):
+    ``hover`` climbs to 0.2 m and stays; ``skim`` flies to the goal below the take-off height
+    (1-3 cm) and stays there; ``stay`` never moves."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def reset(self, *args: Any) -> None:
+        """Stateless."""
+
+    def act(self, observation: np.ndarray, state: np.ndarray) -> np.ndarray:
+        x, y, z = observation[:, 0], observation[:, 1], observation[:, 2]
+        action = np.zeros(len(observation), dtype=np.int64)  # stay
+        if self.kind == "hover":
+            action[z < 0.2] = 5
+        elif self.kind == "skim":
+            horizontal = np.where(
+                np.abs(x) > np.abs(y), np.where(x < 0, 1, 2), np.where(y < 0, 3, 4)
+            )
+            far = np.hypot(x, y) > 0.02
+            action[far] = horizontal[far]
+            action[z < 0.01] = 5
+            action[z > 0.03] = 6
+        return action
+
+
+def policy_values(task_id: str, n: int = VALIDATION, gamma: float = 0.99) -> list[dict[str, Any]]:
+    """Mean undiscounted and discounted (``gamma``) environment return of the PI demonstrator
+    and of the scripted hover, skim and stay policies on ``n`` validation states."""
+    from controllers import load_demonstrator
+    from robots import load_task
+    from rpcl.evaluation import rollout
+
+    task = load_task(task_id)
+    policies = {"pi (lands)": load_demonstrator("pi", task)}
+    policies.update({kind: Scripted(kind) for kind in ("hover", "skim", "stay")})
+    rows = []
+    for name, policy in policies.items():
+        r = rollout(task, policy, task.validation_states(n), record=True)
+        ret = [float(np.sum(x)) for x in r.rewards]
+        disc = [float(np.sum(x * gamma ** np.arange(len(x)))) for x in r.rewards]
+        rows.append({
+            "task": task_id, "policy": name, "landed": float(r.success.mean()),
+            "steps": float(np.mean(r.lengths)), "return": float(np.mean(ret)),
+            f"return_gamma_{gamma}": float(np.mean(disc)),
+        })  # fmt: skip
+    return rows
+
+
 def _append(out: Path, point: dict[str, Any]) -> None:
     print(json.dumps(point), flush=True)
     with out.open("a") as f:
@@ -138,7 +191,12 @@ def _append(out: Path, point: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--learner", choices=["ac", "ppo", "dqn"], required=True)
+    parser.add_argument(
+        "--learner",
+        choices=["ac", "ppo", "dqn", "values"],
+        required=True,
+        help="values: the returns of the PI and scripted policies (README)",
+    )
     parser.add_argument("--task", default="crazyflie-shaped")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--at", default="279", help="episode counts to score at, e.g. 279,1000")
@@ -151,7 +209,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         parser.error(f"--at must be comma-separated episode counts, got {args.at!r}")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    if args.learner == "ac":
+    if args.learner == "values":
+        for row in policy_values(args.task):
+            _append(args.out, row)
+    elif args.learner == "ac":
         run_ac(args.task, args.seed, at, args.out, args.runs, args.set)
     else:
         run_sb3(args.learner, args.task, args.seed, at, args.out)

@@ -37,6 +37,7 @@ import numpy as np
 from robots.base import ActionSpec, RobotError, StepResult
 from robots.crazyflie import reward
 from robots.crazyflie.attitude import attitude_thrusts, quat_to_rot
+from robots.crazyflie.rotors import rotor_wrench_matrix, rotor_wrenches
 from robots.mujoco_task import (
     MujocoSimulator,
     MujocoTask,
@@ -80,37 +81,6 @@ DISCRETE_DIRECTIONS = np.array(
     dtype=np.float64,
 )
 ACTION_NAMES = ("stay", "+x", "-x", "+y", "-y", "+z", "-z")
-
-
-def rotor_wrenches(model: mujoco.MjModel) -> np.ndarray:
-    """Body-frame wrench per newton of each rotor command, read from the MJCF actuators.
-
-    Returns the ``(6, nu)`` map from rotor thrusts to the wrench ``(force, torque)`` about
-    the body origin, both in the body frame: the force is the actuator gear's force part
-    along the site axes, the torque its torque part plus the site's lever arm (``r × F``).
-    This is exactly what MuJoCo's site transmission applies (for a body whose frame is its
-    only body frame, as here).
-    """
-    cols = []
-    for i in range(model.nu):
-        if model.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_SITE:
-            raise RobotError(f"actuator {model.actuator(i).name!r} does not act on a site")
-        site = model.actuator_trnid[i, 0]
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, model.site_quat[site])
-        rot = rot.reshape(3, 3)
-        force = rot @ model.actuator_gear[i, :3]
-        torque = rot @ model.actuator_gear[i, 3:] + np.cross(model.site_pos[site], force)
-        cols.append([*force, *torque])
-    return np.array(cols).T
-
-
-def rotor_wrench_matrix(model: mujoco.MjModel) -> np.ndarray:
-    """The ``(4, nu)`` mixer: rotor thrusts to ``(F_z, tau_x, tau_y, tau_z)`` (body frame)."""
-    wrench = rotor_wrenches(model)
-    if np.any(np.abs(wrench[:2]) > 1e-12):
-        raise RobotError("rotor thrusts must act along the body z axis")
-    return wrench[2:]
 
 
 class CrazyflieSimulator(MujocoSimulator):
@@ -246,7 +216,7 @@ class Crazyflie(MujocoTask):
     # `crazyflie` keeps the first one: -0.01 x the distance to the goal every step, +10 for a
     # landing inside the circle, -10 for a failure.
     reward_coefficients: ClassVar[dict[str, float]] = {
-        "distance_cost": 0.01, "landing_bonus": 10.0, "failure_cost": 10.0, "discount": 0.99,
+        "distance_cost": 0.01, "landing_bonus": 10.0, "crash_cost": 10.0, "touchdown_cost": 10.0,
     }  # fmt: skip
     versions: ClassVar[dict[str, str]] = {
         "shaped": "environment reward: a cost on time, a potential on the distance to the "
@@ -257,10 +227,12 @@ class Crazyflie(MujocoTask):
         "shaped": {
             "distance_cost": 0.0,
             "time_cost": 0.01,
-            "shaping_gain": 1.0,
+            "shaping_gain": 5.0,
+            "touchdown_cost": 0.0,
             "glide_height": 0.2,
             "glide_radius": 0.2,
             "height_weight": 2.0,
+            "takeoff_weight": 0.5,
         },
     }
 
@@ -433,7 +405,7 @@ class Crazyflie(MujocoTask):
                 failed=np.array([failed]),
                 reached=np.array([reached]),
             )
-        before = sim.get_state()[:, POSITION]
+        before, airborne = sim.get_state()[:, POSITION], sim.airborne.copy()
         tracking = self.variant != "thrust"
         if tracking:
             v_ref = self.velocity_setpoint(action)
@@ -451,7 +423,7 @@ class Crazyflie(MujocoTask):
             z = sim.qpos[:, Z] - sim.offset[:, Z]
             sim.airborne |= z > self.takeoff_height
             touched |= sim.airborne & sim.on_floor()
-        return self._outcome(sim, touched, before)
+        return self._outcome(sim, touched, before, airborne)
 
     def step_one(
         self, sim: CrazyflieSimulator, action: np.ndarray
@@ -459,7 +431,7 @@ class Crazyflie(MujocoTask):
         """:meth:`step` of the one copy through the compiled control period (fast.py)."""
         if not (sim.batch_size == 1 and sim.native and self.compiled_one_copy):
             return super().step_one(sim, action)
-        before = sim.flat_qpos[POSITION].tolist()
+        before, airborne = sim.flat_qpos[POSITION].tolist(), bool(sim.airborne[0])
         if self.variant == "thrust":
             sim.apply_thrust(self.thrust_from_action(action))  # the motors' ctrl, held
             touched = self._one_copy_period(sim, None)
@@ -467,10 +439,10 @@ class Crazyflie(MujocoTask):
             touched = self._one_copy_period(sim, self.velocity_setpoint(action)[0])
         qpos, qvel = sim.flat_qpos.tolist(), sim.flat_qvel.tolist()
         if not all(map(math.isfinite, qpos + qvel)):  # the batch code's nan_to_num
-            r = self._outcome(sim, np.array([touched]), np.array([before]))
+            r = self._outcome(sim, np.array([touched]), np.array([before]), np.array([airborne]))
             return float(r.reward[0]), 0.0, bool(r.failed[0]), bool(r.reached[0])
         reward_, failed, reached = self._compiled_outcome(
-            *qpos[:7], touched, True, *before, self.reward_rule
+            *qpos[:7], touched, bool(sim.airborne[0]), True, *before, airborne, self.reward_rule
         )
         return float(reward_), 0.0, bool(failed), bool(reached)
 
@@ -481,16 +453,30 @@ class Crazyflie(MujocoTask):
         return np.array([[x, y, z, vx, vy, vz]])
 
     def _outcome(
-        self, sim: CrazyflieSimulator, touched: np.ndarray, before: np.ndarray
-    ) -> StepResult:
+        self, sim: CrazyflieSimulator, touched: np.ndarray, before: np.ndarray,
+        airborne: np.ndarray,
+    ) -> StepResult:  # fmt: skip
         """End-of-period tests of a batch and its environment reward (:func:`reward.outcome`);
-        ``before`` holds the positions ``(B, 3)`` at the start of the period."""
+        ``before`` and ``airborne`` hold the positions ``(B, 3)`` and take-off flags at the
+        start of the period."""
         state = sim.get_state()
         finite = np.all(np.isfinite(state), axis=1)
         x, y, z = np.nan_to_num(state[:, POSITION]).T
         qw, qx, qy, qz = state[:, QUATERNION].T
         reward_, failed, reached = reward.outcome(
-            x, y, z, qw, qx, qy, qz, touched, finite, *before.T, self.reward_rule
+            x,
+            y,
+            z,
+            qw,
+            qx,
+            qy,
+            qz,
+            touched,
+            sim.airborne,
+            finite,
+            *before.T,
+            airborne,
+            self.reward_rule,
         )
         return StepResult(
             reward=reward_, score=np.zeros(sim.batch_size), failed=failed, reached=reached
@@ -512,6 +498,11 @@ class Crazyflie(MujocoTask):
         rule[reward.BOX_HALF_WIDTH] = self.box_half_width
         rule[reward.BOX_CEILING] = self.box_ceiling
         coefficients = {**self.reward_coefficients, **self.version_rewards.get(self.version, {})}
+        import json
+        import os  # SCRATCH: exploration only, removed before merge
+
+        if self.version and os.environ.get("SCRATCH_DRONE_REWARD"):
+            coefficients.update(json.loads(os.environ["SCRATCH_DRONE_REWARD"]))
         for field, value in coefficients.items():
             rule[getattr(reward, field.upper())] = value
         return rule

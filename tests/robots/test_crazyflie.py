@@ -287,11 +287,15 @@ def test_one_outcome_function_for_arrays_and_the_compiled_floats(task_id: str) -
     state[::7, :2] *= 0.05  # some inside the circle
     touched = rng.random(n) < 0.5
     before = state[:, :3] + rng.normal(0, 0.01, (n, 3))
-    cols = (*state[:, :7].T, touched, np.ones(n, dtype=bool), *before.T, task.reward_rule)
-    batch = reward.outcome(*cols)
+    up0 = rng.random(n) < 0.5
+    up = up0 | touched | (rng.random(n) < 0.5)
+    rule = task.reward_rule
+    batch = reward.outcome(
+        *state[:, :7].T, touched, up, np.ones(n, dtype=bool), *before.T, up0, rule
+    )
     compiled = fast.outcome()
     for i in range(n):
-        one = compiled(*state[i, :7], touched[i], True, *before[i], task.reward_rule)
+        one = compiled(*state[i, :7], touched[i], up[i], True, *before[i], up0[i], rule)
         assert one[0] == batch[0][i] and (one[1], one[2]) == (batch[1][i], batch[2][i])
     assert batch[2].any() and batch[1].any() and not (batch[1] | batch[2]).all()
 
@@ -319,27 +323,32 @@ def test_step_paths_give_the_same_rewards(task_id: str, monkeypatch) -> None:
 
 
 def test_the_shaped_reward_by_hand() -> None:
-    """crazyflie-shaped: -time cost + k (γ Φ(p') - Φ(p)), Φ = -(d + w |z - h(d)|), and the
-    landing bonus; crazyflie keeps -0.01 x the distance."""
+    """crazyflie-shaped: -time cost + k (Φ(s') - Φ(s)), Φ = -(d + w |z - h(d)| + t [grounded]),
+    and the landing bonus; crazyflie keeps -0.01 x the distance."""
     from robots.crazyflie import reward
 
     task = load_task("crazyflie-shaped")
     rule = task.reward_rule
-    k, gamma, h, w = (rule[i] for i in (reward.SHAPING_GAIN, reward.DISCOUNT,
-                                        reward.GLIDE_HEIGHT, reward.HEIGHT_WEIGHT))  # fmt: skip
-    assert reward.glide_distance(0.0, 0.0, 0.0, rule) == 0.0  # on the floor at the goal
-    assert reward.glide_distance(-1.0, 0.0, h, rule) == pytest.approx(1.0)  # on the path
-    assert reward.glide_distance(-1.0, 0.0, 0.0, rule) == pytest.approx(1.0 + w * h)
+    k, h, w = (rule[i] for i in (reward.SHAPING_GAIN, reward.GLIDE_HEIGHT, reward.HEIGHT_WEIGHT))
+    t = rule[reward.TAKEOFF_WEIGHT]
+    assert reward.glide_distance(0.0, 0.0, 0.0, True, rule) == 0.0  # landed at the goal
+    assert reward.glide_distance(0.0, 0.0, 0.0, False, rule) == t  # never took off
+    assert reward.glide_distance(-1.0, 0.0, h, True, rule) == pytest.approx(1.0)  # on the path
+    assert reward.glide_distance(-1.0, 0.0, 0.0, True, rule) == pytest.approx(1.0 + w * h)
     up = (1.0, 0.0, 0.0, 0.0)
-    r, failed, reached = reward.outcome(-1.0, 0.0, 0.1, *up, False, True, -1.0, 0.0, 0.05, rule)
-    before, after = 1.0 + w * (h - 0.05), 1.0 + w * (h - 0.1)
-    assert r == pytest.approx(-0.01 + k * (before - gamma * after)) and not (failed or reached)
-    r, failed, reached = reward.outcome(0.1, 0.0, 0.0, *up, True, True, 0.1, 0.0, 0.01, rule)
+    r, failed, reached = reward.outcome(
+        -1.0, 0.0, 0.1, *up, False, True, True, -1.0, 0.0, 0.04, False, rule
+    )
+    before, after = 1.0 + w * (h - 0.04) + t, 1.0 + w * (h - 0.1)  # the take-off
+    assert r == pytest.approx(-0.01 + k * (before - after)) and not (failed or reached)
+    r, failed, reached = reward.outcome(
+        0.1, 0.0, 0.0, *up, True, True, True, 0.1, 0.0, 0.01, True, rule
+    )
     assert reached and not failed
     before, after = 0.1 + w * (0.1 - 0.01), 0.1 + w * 0.1  # the path is 0.1 m high at d = 0.1 m
-    assert r == pytest.approx(10.0 - 0.01 + k * (before - gamma * after))
+    assert r == pytest.approx(rule[reward.LANDING_BONUS] - 0.01 + k * (before - after))
     old = load_task("crazyflie").reward_rule
-    r, _, _ = reward.outcome(0.3, 0.4, 0.0, *up, False, True, 0.0, 0.0, 0.0, old)
+    r, _, _ = reward.outcome(0.3, 0.4, 0.0, *up, False, False, True, 0.0, 0.0, 0.0, False, old)
     assert r == pytest.approx(-0.01 * 0.5)
 
 
