@@ -498,11 +498,6 @@ class Crazyflie(MujocoTask):
         rule[reward.BOX_HALF_WIDTH] = self.box_half_width
         rule[reward.BOX_CEILING] = self.box_ceiling
         coefficients = {**self.reward_coefficients, **self.version_rewards.get(self.version, {})}
-        import json
-        import os  # SCRATCH: exploration only, removed before merge
-
-        if self.version and os.environ.get("SCRATCH_DRONE_REWARD"):
-            coefficients.update(json.loads(os.environ["SCRATCH_DRONE_REWARD"]))
         for field, value in coefficients.items():
             rule[getattr(reward, field.upper())] = value
         return rule
