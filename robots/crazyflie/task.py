@@ -227,7 +227,7 @@ class Crazyflie(MujocoTask):
         "shaped": {
             "distance_cost": 0.0,
             "time_cost": 0.01,
-            "landing_bonus": 100.0,
+            "landing_bonus": 300.0,
             "shaping_gain": 5.0,
             "touchdown_cost": 0.0,
             "glide_height": 0.2,
