@@ -118,9 +118,13 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
     rows, errors = [], []
     for name, cls in robot_classes().items():
         versions = [False, True] if cls.supports_absorbing else [False]
-        for variant, absorbing in ((v, a) for v in cls.actions for a in versions):
+        rewards = [None, *cls.versions]  # the robot's first definition, then its versions
+        combos = ((v, r, a) for v in cls.actions for r in rewards for a in versions)
+        for variant, reward, absorbing in combos:
             try:
                 task = cls(variant)
+                if reward is not None:
+                    task.use_version(reward)
                 problems = check_task(task, batch_size=1, variants=(variant,))
                 if problems:
                     errors.extend(problems)
@@ -132,8 +136,10 @@ def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
                 errors.append(f"robot {name!r} ({variant}): {exc}")
                 continue
             row["variant"] = variant
-            row["description"] = task.description + (
-                " (termination-free: absorbing until the time limit)" if absorbing else ""
+            row["description"] = (
+                task.description
+                + (f" ({reward}: {cls.versions[reward]})" if reward is not None else "")
+                + (" (termination-free: absorbing until the time limit)" if absorbing else "")
             )
             row["state"] = list(task.state_names)
             row["survival"] = task.survival
