@@ -436,6 +436,9 @@ def reward_scale_curves(res: Any, folder: Path) -> list[Path]:
     return save_figure(fig, folder, "reward_scale")
 
 
+DRONE_TASKS = ("crazyflie-shaped", "crazyflie")  # the drone's standard task, by version
+
+
 def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
     """The drone's landings and learned reward planes (Figs. 5, 4), a walker filmstrip
     (Fig. 6), and a rendered filmstrip of every robot's RPCL policy beside its demonstrator,
@@ -447,11 +450,14 @@ def robot_experiment_figures(res: Any, folder: Path) -> list[Path]:
     for robot in res.robots:
         g = res.group(robot, "rpcl")
         runs[robot] = _run_dir(res, g.records[0]) if g is not None and g.records else None
-        if g is not None and robot == "crazyflie":
-            n_states = int(g.stats["n_states"])
+    # The drone's figures from the first of its versions the suite ran (robots/crazyflie/README.md).
+    drone_id = next((t for t in DRONE_TASKS if runs.get(t) is not None), None)
+    if drone_id is not None:
+        n_states = int(res.group(drone_id, "rpcl").stats["n_states"])
+    drone = runs[drone_id] if drone_id is not None else None
     paths: list[Path] = []
-    if runs.get("crazyflie") is not None or runs.get("walker") is not None:
-        written = make_robot_figures(folder, runs.get("crazyflie"), runs.get("walker"), n_states)
+    if drone is not None or runs.get("walker") is not None:
+        written = make_robot_figures(folder, drone, runs.get("walker"), n_states)
         paths += [
             p
             for k, v in written.items()
