@@ -181,6 +181,11 @@ class Crazyflie(MujocoTask):
     of the box, tipped over, time limit) is scored by its 3-D distance to the goal, so hovering
     above the circle is never scored as a landing. Success (``reached``): touchdown after
     take-off with the horizontal position inside the circle and the drone upright.
+
+    Environment reward: ``crazyflie`` keeps its first definition (``reward_coefficients``);
+    ``crazyflie-shaped`` (``use_version("shaped")``) is the second, whose optimum is the
+    earliest landing (README.md, "Environment reward versions"). Both are
+    :func:`robots.crazyflie.reward.outcome`.
     """
 
     name = "crazyflie"
