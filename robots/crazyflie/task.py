@@ -216,7 +216,7 @@ class Crazyflie(MujocoTask):
     score_cap = None
     supports_absorbing = True  # `<task>-absorbing`: see README.md
 
-    # The environment reward (README.md, "Environment reward"; only AC with the environment
+    # The environment reward (README.md, "Environment reward versions"; only AC with the environment
     # reward and the evaluation's returns see it): the coefficients of reward.outcome.
     # `crazyflie` keeps the first one: -0.01 x the distance to the goal every step, +10 for a
     # landing inside the circle, -10 for a failure.
@@ -224,8 +224,8 @@ class Crazyflie(MujocoTask):
         "distance_cost": 0.01, "landing_bonus": 10.0, "crash_cost": 10.0, "touchdown_cost": 10.0,
     }  # fmt: skip
     versions: ClassVar[dict[str, str]] = {
-        "shaped": "environment reward: a cost on time, a potential on the distance to the "
-        "glide path to the goal (its optimum is the earliest landing; README.md)",
+        "shaped": "environment reward: +300 a landing, -0.01 a step, a potential on the "
+        "distance to a landing along a glide path; optimum: the earliest landing (README.md)",
     }
     # What each version changes in reward_coefficients.
     version_rewards: ClassVar[dict[str, dict[str, float]]] = {
