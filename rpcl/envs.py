@@ -170,8 +170,8 @@ class RobotEnv(gym.Env):
 
 
 def register_envs() -> list[str]:
-    """Register ``rpcl/<Robot>[-variant][-absorbing]-v0`` for every robot, variant and
-    termination-free version; return the ids.
+    """Register ``rpcl/<Robot>[-variant][-version][-absorbing]-v0`` for every robot, variant,
+    reward version and termination-free version; return the ids.
 
     A robot the plug-in checks leave out is not registered; one :class:`robots.RobotWarning`
     line (once per process) names such robots and where their problems are listed, so that
@@ -191,8 +191,9 @@ def register_envs() -> list[str]:
     for name, cls in robot_classes(warn=False).items():
         for variant in cls.actions:
             suffix = "" if variant == next(iter(cls.actions)) else f"-{variant}"
-            versions = [suffix, suffix + ABSORBING_SUFFIX] if cls.supports_absorbing else [suffix]
-            for version in versions:
+            rewards = [suffix, *(f"{suffix}-{v}" for v in cls.versions)]
+            absorbing = [s + ABSORBING_SUFFIX for s in rewards] if cls.supports_absorbing else []
+            for version in rewards + absorbing:
                 env_id = f"rpcl/{cls.env_name}{version}-v0"
                 if env_id not in gym.registry:
                     gym.register(
