@@ -158,7 +158,7 @@ def error_state(state: np.ndarray, reference: np.ndarray) -> np.ndarray:
     body frame (Pinocchio's convention), hence ``v_body = Rᵀ v_world``.
     """
     from robots.crazyflie.attitude import quat_to_rot
-    from robots.crazyflie.task import ANGULAR_VELOCITY, POSITION, QUATERNION, VELOCITY
+    from robots.crazyflie.simulator import ANGULAR_VELOCITY, POSITION, QUATERNION, VELOCITY
 
     R = quat_to_rot(state[:, QUATERNION])
     theta = np.array([pin.log3(r) for r in R])

@@ -23,7 +23,7 @@ import numpy as np
 from controllers.drone_model import DroneModel, error_state
 from controllers.mpc import CondensedQP, RecedingHorizon
 from robots import Task
-from robots.crazyflie.task import POSITION, VELOCITY, X, Y
+from robots.crazyflie.simulator import POSITION, VELOCITY, X, Y
 
 # Phases of the flight plan.
 CLIMB, CRUISE, DESCEND = 0, 1, 2
