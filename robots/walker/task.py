@@ -135,8 +135,8 @@ class Walker(MujocoTask):
     )
     actions = {  # noqa: RUF012
         "continuous": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
-        "fallcost": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
     }
+    versions = {"fallcost": "the environment reward charges a fall 100 (the score unchanged)"}  # noqa: RUF012
     time_limit = 1000
     survival = True
     higher_is_better = True
@@ -274,8 +274,7 @@ class Walker(MujocoTask):
             or not all(map(math.isfinite, qpos + qvel))
         )
         score = score if math.isfinite(score) else 0.0
-        reward = score - self.fall_cost if failed and self.variant == "fallcost" else score
-        return reward, score, failed, False
+        return float(self.env_reward(score, failed)), score, failed, False
 
     def observe_one(self, sim: MujocoSimulator) -> np.ndarray:
         """:meth:`observe` of the one copy from ``qpos``/``qvel`` (its offset is zero)."""
@@ -301,5 +300,14 @@ class Walker(MujocoTask):
         score = progress - self.effort_weight * np.sum(action**2, axis=1) * self.control_period
         failed = self.fallen(sim.get_state())
         score = np.where(np.isfinite(score), score, 0.0)
-        reward = score - self.fall_cost * failed if self.variant == "fallcost" else score
-        return StepResult(reward=reward, score=score, failed=failed, reached=np.zeros_like(failed))
+        return StepResult(
+            reward=self.env_reward(score, failed),
+            score=score,
+            failed=failed,
+            reached=np.zeros_like(failed),
+        )
+
+    def env_reward(self, score: float | np.ndarray, failed: bool | np.ndarray):
+        """The environment reward of a step (one copy's floats or a batch's arrays): its
+        score, less ``fall_cost`` on the step that falls under the ``fallcost`` version."""
+        return score - self.fall_cost * failed if self.version == "fallcost" else score

@@ -172,6 +172,13 @@ def test_fallcost_version_charges_the_fall_and_keeps_the_score():
     """walker-fallcost: the same steps and score as the walker; its reward is the score,
     minus 100 on the step that falls (``Walker.fall_cost``)."""
     plain, charged = load_task("walker"), load_task("walker-fallcost")
+    # A reward version (robots.base.Task.versions), not an action variant.
+    assert (charged.variant, charged.version, charged.task_id) == (
+        "continuous",
+        "fallcost",
+        "walker-fallcost",
+    )
+    assert charged.gym_id == "rpcl/Walker-fallcost-v0"
     s0 = plain.sample_initial_states(np.random.default_rng(3), 4)
     sims = [t.make_simulator(4) for t in (plain, charged)]
     for sim in sims:
