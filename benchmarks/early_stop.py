@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from benchmarks.snapshots import snapshot_files
 from benchmarks.store import EARLY_STOP, Evaluation
 from benchmarks.suite import Cell
 from robots import RobotError, load_task
+from rpcl.files import write_atomic
 
 EARLY_STOP_RULE = "max validation success, then mean score (task direction), then earlier"
 
@@ -195,10 +195,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{ev['score_std']:.1f}, success {ev['success_rate']:.1%}"
         )
     if args.json:  # written whole or not at all
-        out = Path(args.json)
-        tmp = out.with_name(out.name + ".tmp")
-        tmp.write_text(json.dumps(results, indent=2) + "\n")
-        os.replace(tmp, out)
+        write_atomic(Path(args.json), json.dumps(results, indent=2) + "\n")
     return 0
 
 

@@ -28,8 +28,8 @@ from pathlib import Path
 from benchmarks.commands import on_store, results_parser
 from benchmarks.results import collect
 from benchmarks.suite import DEMONSTRATOR_PREFIX
-from benchmarks.tables.table import write_atomic
 from benchmarks.verdict import reward_text
+from rpcl.files import write_atomic
 
 
 def _expect(**fields: object) -> str:

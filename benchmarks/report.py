@@ -50,8 +50,9 @@ from benchmarks.results import GroupResult, Results, collect, suite_cells
 from benchmarks.stats import DEFAULT_REPS
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX, Suite, load_suite
 from benchmarks.tables import build_tables
-from benchmarks.tables.table import Table, write_atomic, write_tables
+from benchmarks.tables.table import Table, write_tables
 from benchmarks.verdict import verdict_markdown
+from rpcl.files import write_atomic
 
 
 def write_report(

@@ -37,6 +37,7 @@ import torch
 
 from robots import RobotError, Task
 from rpcl.config import make_config
+from rpcl.files import write_atomic
 from rpcl.learner_state import check_learner_state
 from rpcl.networks import NumpyActor, Policy
 from rpcl.schema import MAX_DEPTH, nesting_depth
@@ -210,13 +211,7 @@ def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
     # raises the OSError that does (ENOSPC).
     buffer = io.BytesIO()
     torch.save(plain, buffer)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_bytes(buffer.getbuffer())
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise OSError(f"cannot write checkpoint {path}: {exc.strerror or exc}") from None
+    write_atomic(path, buffer.getvalue(), what="checkpoint")
 
 
 def save_snapshot(path: str | Path, learner: Any) -> None:

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from robots import RobotError, RobotWarning, Task, load_task, robot_classes
+from rpcl.files import write_atomic
 from rpcl.tables import robots_table
 
 PROG = "rpcl"
@@ -187,7 +188,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
         if args.json == "-":
             print(text)
         else:
-            _write_text(_check_output_file(args.json, "--json"), text)
+            write_atomic(_check_output_file(args.json, "--json"), text + "\n")
     else:
         print(robots_table(rows))
     for err in errors:
@@ -227,12 +228,6 @@ def cmd_robots_new(name: str, directory: str) -> int:
         f"pytest {Path(directory) / 'tests'}; then edit {package}/model.xml and task.py"
     )
     return 0
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text + "\n")
-    tmp.replace(path)
 
 
 # -- policies -----------------------------------------------------------------------------

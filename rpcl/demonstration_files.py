@@ -26,6 +26,7 @@ refuses a mismatch with a :class:`robots.RobotError` naming the field.
 
 from __future__ import annotations
 
+import io
 import json
 import zipfile
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from robots import EVALUATION_SIZE, RobotError, Task, split_task_id, states_hash
+from rpcl.files import write_atomic
 
 FORMAT_VERSION = 1
 
@@ -191,14 +193,9 @@ class DemonstrationSet:
             "has_actions": self.actions is not None,
         }
         arrays["metadata"] = np.array(json.dumps(meta, default=_json_default, sort_keys=True))
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(f, **arrays)
-            tmp.replace(path)
-        except OSError as exc:  # a full disk: one line (exit 1), and no .tmp left behind
-            tmp.unlink(missing_ok=True)
-            raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
+        buffer = io.BytesIO()  # the archive in memory, then one atomic write of its bytes
+        np.savez_compressed(buffer, **arrays)
+        write_atomic(path, buffer.getvalue())  # a full disk: one line (exit 1), no .tmp left
         return path
 
     @classmethod

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from robots import EVALUATION_SIZE, Task, states_hash
+from rpcl.files import write_atomic
 
 
 class Policy(Protocol):
@@ -75,11 +76,8 @@ class EvaluationResult:
         }
 
     def write_json(self, path: str | Path) -> None:
-        """Write :meth:`summary` atomically (a temporary file renamed into place)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.summary(), indent=1))
-        tmp.replace(path)
+        """Write :meth:`summary` atomically (:func:`rpcl.files.write_atomic`)."""
+        write_atomic(path, json.dumps(self.summary(), indent=1))
 
 
 def rollout(

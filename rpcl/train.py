@@ -37,6 +37,7 @@ from rpcl.diagnostics import (
     torch_inputs,
 )
 from rpcl.evaluation import rollout
+from rpcl.files import write_atomic
 from rpcl.learner import RPCL, NonFiniteError
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -302,14 +303,8 @@ def _restore(out: Path, created: bool, kept: dict[Path, bytes | None]) -> None:
 
 
 def _write_json(path: Path, value: dict[str, Any]) -> None:
-    """Write ``value`` as JSON atomically (never a half-written file)."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(json.dumps(value, indent=1))
-        tmp.replace(path)
-    except OSError as exc:  # a full disk: one line (exit 1), and no .tmp left behind
-        tmp.unlink(missing_ok=True)
-        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
+    """Write ``value`` as JSON atomically (a full disk: one line, exit 1, no .tmp left)."""
+    write_atomic(path, json.dumps(value, indent=1))
 
 
 def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[str, Any]:

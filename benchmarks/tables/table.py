@@ -12,6 +12,7 @@ from typing import Any
 from benchmarks.results import GroupResult, Results
 from benchmarks.tables.format import iqm_ci, mean_std, num_text, pct_text, training_counts, win_text
 from benchmarks.tabular import markdown_table
+from rpcl.files import write_atomic
 
 
 @dataclass
@@ -180,23 +181,6 @@ def _tex(text: str) -> str:
 
 
 # -- writing --------------------------------------------------------------------------------
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a ``.tmp`` beside it: never a half-written file.
-
-    Raises
-    ------
-    OSError
-        One line naming ``path`` (a full disk, a read-only place); no ``.tmp`` is left.
-    """
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
-
-
 def write_tables(res: Results, tables: list[Table], folder: Path) -> dict[str, dict[str, Path]]:
     """Write each table as ``.md``, ``.csv`` and ``.tex`` into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)

@@ -269,10 +269,13 @@ def test_a_demonstration_file_that_cannot_be_written_leaves_nothing(tmp_path, de
 
     demos = DemonstrationSet.load(demo_file)
 
-    def full(*args, **kwargs):
+    real = Path.write_bytes
+
+    def full(self, data):  # the archive is built in memory; the disk fills as it is written
+        real(self, bytes(data)[:10])
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(np, "savez_compressed", full)
+    monkeypatch.setattr(Path, "write_bytes", full)
     with pytest.raises(OSError, match=r"cannot write .*d\.npz: No space left on device"):
         demos.save(tmp_path / "d.npz")
     assert list(tmp_path.iterdir()) == []
