@@ -113,13 +113,17 @@ def test_presets_parse_and_expand():
     assert ("mountaincar", "maxent", "default", 0) in train
     assert not any(t[:2] == ("cartpole", "maxent") for t in train)
     assert any("maxent skipped" in n for n in quick.notes)
-    # MountainCar-continuous trains only the PPO rows (AC does not reach its goal)
+    # MountainCar-continuous trains only the PPO rows (AC does not reach its goal): RPCL,
+    # its controls with the same learner, and PPO on the environment reward
     mcc = {
         (c.method, c.variant, c.config["policy_learner"])
         for c in quick.cells
         if c.robot == "mountaincar-continuous" and c.kind == "train"
     }
-    assert mcc == {("rpcl", "recommended-ppo", "ppo"), ("ac-env", "ppo", "ppo")}
+    controls = ("rpcl-rho0", "constant-reward", "frozen-reward")
+    assert mcc == {("rpcl", "recommended-ppo", "ppo"), ("ac-env", "ppo", "ppo")} | {
+        (m, "recommended-ppo", "ppo") for m in controls
+    }
     if "walker" in robots:  # registered on this installation
         assert {t[1] for t in train if t[0] == "walker"} == {"rpcl", "ac-env"}
     if "crazyflie" in robots:
