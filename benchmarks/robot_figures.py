@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ import numpy as np
 from benchmarks.plotting import pyplot, reward_grid, save_figure
 from benchmarks.tabular import markdown_table
 from rpcl.evaluation import EvaluationResult, evaluate
+from rpcl.files import write_atomic
 
 DRONE_HEIGHTS = (0.01, 0.2, 0.8)  # the heights of the paper's Fig. 4
 
@@ -61,11 +63,65 @@ def landing_scatter(task: Any, results: dict[str, EvaluationResult], folder: Pat
     return save_figure(fig, folder, "drone_landings")
 
 
+def reward_plane_peaks(
+    checkpoint: Path,
+    task: Any,
+    heights: tuple[float, ...] = DRONE_HEIGHTS,
+    n: int = 241,
+) -> list[dict[str, float]]:
+    """Where the learned reward peaks on the horizontal plane at each height.
+
+    ``g`` before its bounding tanh (the same argmax, without the ties of a saturated
+    ``g``), velocities 0, on an ``n x n`` grid over the whole flight box (the task's
+    ``box_half_width`` around the goal): wider than the figure, since a reward learned
+    from fly-through demonstrations can peak past the goal. Returns one row per height:
+    the peak's ``x``, ``y``, its raw ``g`` and its horizontal ``distance`` to the goal
+    (the goal is a peak within the 0.25 m landing radius). The grid step,
+    ``2 box_half_width / (n - 1)`` (2.5 cm by default), bounds the peak's error.
+    """
+    gx, gy = float(task.goal[0]), float(task.goal[1])
+    half_width = float(task.box_half_width)
+    rows = []
+    for z in heights:
+        spec = {
+            "x": "x",
+            "y": "y",
+            "x_range": [gx - half_width, gx + half_width],
+            "y_range": [gy - half_width, gy + half_width],
+            "fixed": {"z": z},
+        }
+        X, Y, Z = reward_grid(checkpoint, task, spec, n=n, raw=True)
+        i = np.unravel_index(int(np.argmax(Z)), Z.shape)
+        x, y = float(X[i]), float(Y[i])
+        rows.append(
+            {"z": z, "x": x, "y": y, "g_raw": float(Z[i]), "distance": math.hypot(x - gx, y - gy)}
+        )
+    return rows
+
+
+def peak_table(task: Any, peaks: list[dict[str, float]]) -> str:
+    """Markdown: the learned reward's peak per height, and whether it is inside the circle."""
+    header = ["height m", "peak (x, y) m", "g before tanh", "distance to goal m", "in circle"]
+    rows = [
+        [
+            f"{p['z']:g}",
+            f"({p['x']:+.3f}, {p['y']:+.3f})",
+            f"{p['g_raw']:.3g}",
+            f"{p['distance']:.3f}",
+            "yes" if p["distance"] <= task.landing_radius else "no",
+        ]
+        for p in peaks
+    ]
+    return markdown_table(header, rows) + "\n"
+
+
 def drone_reward_planes(checkpoint: Path, task: Any, folder: Path) -> list[Path]:
-    """The learned reward over the horizontal plane at three heights (the paper's Fig. 4)."""
+    """The learned reward over the horizontal plane at three heights (the paper's Fig. 4),
+    each plane's peak (:func:`reward_plane_peaks`) marked where it lies inside the plot."""
     plt = pyplot()
+    peaks = reward_plane_peaks(checkpoint, task)
     fig, axes = plt.subplots(1, len(DRONE_HEIGHTS), figsize=(4 * len(DRONE_HEIGHTS), 3.6))
-    for ax, z in zip(axes, DRONE_HEIGHTS, strict=True):
+    for ax, z, peak in zip(axes, DRONE_HEIGHTS, peaks, strict=True):
         spec = {
             "x": "x",
             "y": "y",
@@ -76,7 +132,10 @@ def drone_reward_planes(checkpoint: Path, task: Any, folder: Path) -> list[Path]
         X, Y, Z = reward_grid(checkpoint, task, spec, raw=True)
         mesh = ax.pcolormesh(X, Y, Z, shading="auto")
         ax.plot([0], [0], "w+")
-        ax.set_title(f"height = {z} m")
+        ax.plot([peak["x"]], [peak["y"]], "rx")  # outside the axes' limits where it is
+        ax.set_xlim(spec["x_range"])
+        ax.set_ylim(spec["y_range"])
+        ax.set_title(f"height = {z} m, peak {peak['distance']:.2f} m from the goal")
         ax.set_xlabel("x (m)")
         fig.colorbar(mesh, ax=ax)
     axes[0].set_ylabel("y (m)")
@@ -197,12 +256,14 @@ def make_robot_figures(
             results["rpcl"] = evaluate(
                 task, load_policy(drone_run, task), episodes, policy_name="rpcl"
             )
-            written["drone_reward_planes"] = drone_reward_planes(
-                Path(drone_run) / "checkpoint.pt", task, out
-            )
+            checkpoint = Path(drone_run) / "checkpoint.pt"
+            written["drone_reward_planes"] = drone_reward_planes(checkpoint, task, out)
+            peaks = peak_table(task, reward_plane_peaks(checkpoint, task))
+            write_atomic(out / "reward_peak.md", peaks)
+            written["reward_peak_table"] = peaks
         written["drone_landings"] = landing_scatter(task, results, out)
         table = landing_table(task, results)
-        (out / "landing.md").write_text(table)
+        write_atomic(out / "landing.md", table)
         written["landing_table"] = table
         written["drone_summary"] = {k: r.summary()["score_mean"] for k, r in results.items()}
     if "walker" in robot_classes() and walker_run is not None:
@@ -221,9 +282,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     written = make_robot_figures(args.out, args.drone_run, args.walker_run, args.episodes)
     print(written.get("landing_table", ""))
+    print(written.get("reward_peak_table", ""))
     print(
         json.dumps(
-            {k: v for k, v in written.items() if k != "landing_table"}, default=str, indent=1
+            {k: v for k, v in written.items() if not k.endswith("_table")}, default=str, indent=1
         )
     )
     return 0

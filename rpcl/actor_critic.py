@@ -132,7 +132,9 @@ class ActorCritic(TrainingLoop):
             self._compiled = CompiledEpisodes(self.task, self.sim) if ok else None
         return self._compiled
 
-    def _episodes(self, actor: NumpyActor, greedy: bool, s0: np.ndarray) -> list[Trajectory]:
+    def _episodes(
+        self, actor: NumpyActor, greedy: bool, s0: np.ndarray, record_states: bool = False
+    ) -> list[Trajectory]:
         """One episode from each row of ``s0``, all stepped together (:func:`run_episodes`).
 
         The ``len(s0)``-copy simulator is built once and kept: a scheduled reward step asks
@@ -145,7 +147,7 @@ class ActorCritic(TrainingLoop):
         B = len(s0)
         if B not in self._batch_sims:
             self._batch_sims[B] = self.task.make_simulator(B)
-        trajs = run_episodes(self.task, self._batch_sims[B], act, s0)
+        trajs = run_episodes(self.task, self._batch_sims[B], act, s0, record_states)
         self.env_steps += sum(t.length for t in trajs)
         return trajs
 
@@ -301,12 +303,15 @@ class ActorCritic(TrainingLoop):
         """Line 23: θ⁺ ← θ (a NumPy copy of the policy's weights)."""
         return NumpyActor(self.policy)
 
-    def plus_rollouts(self, plus: NumpyActor, s0: np.ndarray, greedy: bool) -> list[Trajectory]:
+    def plus_rollouts(
+        self, plus: NumpyActor, s0: np.ndarray, greedy: bool, record_states: bool = False
+    ) -> list[Trajectory]:
         """Line 27: θ⁺ from each row of ``s0``: one row alone on the one-copy path (the
-        sequential reward step), more rows stepped together (:func:`run_episodes`)."""
-        if len(s0) == 1:
+        sequential reward step), more rows, or recorded states, stepped together
+        (:func:`run_episodes`)."""
+        if len(s0) == 1 and not record_states:
             return [self._episode(plus, greedy=greedy, s0=s0[0])]
-        return self._episodes(plus, greedy, s0)
+        return self._episodes(plus, greedy, s0, record_states)
 
     def close(self) -> None:
         """Nothing to release (the simulators are the process's)."""

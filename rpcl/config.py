@@ -139,6 +139,15 @@ class RPCLConfig:
     # "frozen" (random reward net, never updated), "env" (AC with the env reward).
     reward_source: str = "learned"
     demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
+    # Where a reward step's θ⁺ roll-out and demonstration start (lines 26-28). "initial":
+    # s0 from the training distribution, as Algorithm 1. "visited", beyond the paper (as
+    # DAgger asks its expert where the learner goes, Ross et al. 2011): each s0 is replaced,
+    # with probability visited_fraction, by a state drawn uniformly from the non-terminal
+    # states of a θ⁺ roll-out from it, and θ⁺ and the demonstrator both start there. A
+    # reward learned only from the demonstrations' own starts is unconstrained where the
+    # learner flies and the demonstrator never goes (the drone past its goal: docs/protocol.md).
+    demo_starts: str = "initial"
+    visited_fraction: float = 0.5
     # How a reward step with K > 1 runs its K θ⁺ roll-outs and K demonstrations (lines
     # 24-28): "batched" steps them together (one K-copy simulator, one demonstrator batch),
     # then takes the K φ steps in order; "sequential" runs each roll-out and demonstration
@@ -184,6 +193,7 @@ _CHOICES = {
     "reward_source": ("learned", "constant", "frozen", "env"),
     "input_scaling": ("task", "none"),
     "reward_rollouts": ("batched", "sequential"),
+    "demo_starts": ("initial", "visited"),
     "policy_learner": ("ac", "ppo", "sac", "dqn"),
 }
 
@@ -292,6 +302,8 @@ def validate(c: RPCLConfig) -> None:
         bad("gae_lambda", "λ must be in [0, 1] (1: Monte-Carlo returns)")
     if not 0.0 <= c.demo_epsilon <= 1.0:
         bad("demo_epsilon", "a probability must be in [0, 1]")
+    if not 0.0 <= c.visited_fraction <= 1.0:
+        bad("visited_fraction", "a probability must be in [0, 1]")
     for name in ("policy_hidden", "reward_hidden", "critic_hidden"):
         # A linear reward (reward_hidden = ()) is a design of its own; a linear actor or
         # critic is a misspelt list far more often than a choice.

@@ -187,7 +187,7 @@ class RewardLearner(NetworkReward):
             K = c.reward_steps
             samples = [self.inventory.sample(c.n_samples, self.rng) for _ in range(K)]
             s0 = np.stack([policy.draw_s0() for _ in range(K)])
-            pluses = policy.plus_rollouts(plus_actor, s0, greedy)
+            s0, pluses = self._starts(policy, plus_actor, s0, greedy)
             demos: list[Trajectory | None] = [None] * K
             if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration asked
                 demos = list(demonstrate_all(self.demonstrations, s0))
@@ -199,7 +199,8 @@ class RewardLearner(NetworkReward):
             for _ in range(c.reward_steps):  # lines 24 and 31: repeat K times
                 sampled = self.inventory.sample(c.n_samples, self.rng)  # line 25
                 s0 = policy.draw_s0()  # line 26
-                plus = policy.plus_rollouts(plus_actor, s0[None], greedy)[0]  # line 27
+                starts, pluses = self._starts(policy, plus_actor, s0[None], greedy)  # line 27
+                s0, plus = starts[0], pluses[0]
                 demo = None
                 if self.rho > 0:  # with ρ = 0 the margin has no weight: no demonstration
                     demo = self.demonstrations.demonstrate(s0)  # line 28
@@ -210,6 +211,31 @@ class RewardLearner(NetworkReward):
         self.reward_updates += 1
         self.margins.extend(margins)
         return {"margin": float(np.mean(margins)), "rho": self.rho}
+
+    def _starts(
+        self, policy: PolicyLearner, plus_actor: Any, s0: np.ndarray, greedy: bool
+    ) -> tuple[np.ndarray, list[Trajectory]]:
+        """Line 27: θ⁺ from each row of ``s0``; with ``demo_starts="visited"`` a row is then
+        replaced, with probability ``visited_fraction``, by a uniformly drawn non-terminal
+        state of its roll-out, θ⁺ rolled out again from there. Returns the starts the
+        demonstrations take (line 28) and θ⁺'s roll-outs from them."""
+        c = self.config
+        if c.demo_starts == "initial":
+            return s0, policy.plus_rollouts(plus_actor, s0, greedy)
+        pluses = policy.plus_rollouts(plus_actor, s0, greedy, record_states=True)
+        starts = np.array(s0, dtype=np.float64)
+        moved = []
+        for k, plus in enumerate(pluses):
+            if plus.length > 0 and self.rng.random() < c.visited_fraction:
+                starts[k] = plus.states[self.rng.integers(plus.length)]  # s_0..s_{T-1}
+                moved.append(k)
+        if moved:
+            again = policy.plus_rollouts(plus_actor, starts[moved], greedy)
+            for k, plus in zip(moved, again, strict=True):
+                pluses[k] = plus
+        for plus in pluses:
+            plus.states = None  # the inventory keeps observations only
+        return starts, pluses
 
     def _phi_step(self, sampled: list[Any], plus: Trajectory, demo: Trajectory | None) -> float:
         """Line 29: D = U(τ⁺) − U(τ*) under the current φ; line 30: one φ step down eq. 8.

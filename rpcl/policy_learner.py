@@ -60,8 +60,11 @@ class PolicyLearner(Protocol):
         """Line 23: θ⁺ ← θ, a policy that later learning does not change."""
         ...
 
-    def plus_rollouts(self, plus: Any, s0: np.ndarray, greedy: bool) -> list[Trajectory]:
-        """Line 27: θ⁺ from each row of ``s0`` ``(K, state_dim)``, greedy or sampled."""
+    def plus_rollouts(
+        self, plus: Any, s0: np.ndarray, greedy: bool, record_states: bool = False
+    ) -> list[Trajectory]:
+        """Line 27: θ⁺ from each row of ``s0`` ``(K, state_dim)``, greedy or sampled; with
+        ``record_states`` each trajectory keeps its full states (:attr:`Trajectory.states`)."""
         ...
 
     def state_dict(self) -> dict[str, Any]:

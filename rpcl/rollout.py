@@ -29,6 +29,7 @@ class Trajectory:
     reached: bool = False
     truncated: bool = False
     score: float = 0.0  # the evaluation score — logged, never used to learn or stop
+    states: np.ndarray | None = None  # (T+1, state_dim) full states, where recorded
 
     @property
     def length(self) -> int:
@@ -103,6 +104,7 @@ def run_episodes(
     sim: Any,
     act: Callable[[np.ndarray], np.ndarray],
     s0: np.ndarray,
+    record_states: bool = False,
 ) -> list[Trajectory]:
     """Roll out ``act`` from every row of ``s0`` together, one episode per copy of ``sim``.
 
@@ -122,6 +124,9 @@ def run_episodes(
         Batched actor; must return valid actions (as for :func:`run_episode`).
     s0
         Full initial states, shape ``(B, state_dim)``.
+    record_states
+        Also keep each episode's full states ``s_0..s_T`` (:attr:`Trajectory.states`), for
+        a start from a state the learner visited (``RPCLConfig.demo_starts``).
 
     Returns
     -------
@@ -134,6 +139,7 @@ def run_episodes(
     state = sim.get_state()
     o = observe(state)
     obs, actions, rewards = [o], [], []
+    states = [state.copy()] if record_states else None
     alive = np.ones(B, dtype=bool)
     failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
     lengths, score = np.zeros(B, dtype=np.int64), np.zeros(B)
@@ -151,6 +157,8 @@ def run_episodes(
             sim.set_state(state, rows=~alive)
         o = observe(state)
         obs.append(o)
+        if states is not None:
+            states.append(state.copy())
         actions.append(a)
         rewards.append(result.reward)
         score[alive] += result.score[alive]
@@ -167,6 +175,7 @@ def run_episodes(
     obs_all = np.stack(obs, axis=1).astype(np.float32)  # (B, T+1, obs_dim)
     act_all = np.stack(actions, axis=1)  # (B, T, ...)
     rew_all = np.stack(rewards, axis=1).astype(np.float32)
+    states_all = np.stack(states, axis=1) if states is not None else None  # (B, T+1, dim)
     return [
         Trajectory(
             obs=obs_all[i, : lengths[i] + 1],
@@ -176,6 +185,7 @@ def run_episodes(
             reached=bool(reached[i]),
             truncated=bool(alive[i]),  # still running at the time limit
             score=float(score[i]),
+            states=None if states_all is None else states_all[i, : lengths[i] + 1],
         )
         for i in range(B)
     ]

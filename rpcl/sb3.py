@@ -278,14 +278,16 @@ class SB3Learner:
         """θ⁺ ← θ: the model itself, which does not change while the worker waits."""
         return self.model
 
-    def plus_rollouts(self, plus: Any, s0: np.ndarray, greedy: bool) -> list[Trajectory]:
+    def plus_rollouts(
+        self, plus: Any, s0: np.ndarray, greedy: bool, record_states: bool = False
+    ) -> list[Trajectory]:
         """θ⁺ from each row of ``s0``, stepped together (``model.predict``, deterministic
         when greedy)."""
         B = len(s0)
         if B not in self._batch_sims:
             self._batch_sims[B] = self.task.make_simulator(B)
         act = act_function(plus, self.config, self.task, greedy)
-        trajs = run_episodes(self.task, self._batch_sims[B], act, s0)
+        trajs = run_episodes(self.task, self._batch_sims[B], act, s0, record_states)
         self.plus_steps += sum(t.length for t in trajs)
         return trajs
 

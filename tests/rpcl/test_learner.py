@@ -147,3 +147,56 @@ def test_divergence_stops_with_a_clear_message_and_keeps_the_checkpoint(tmp_path
     from rpcl.checkpoint import load_checkpoint
 
     assert load_checkpoint(tmp_path)["learner"]["episode"] == 4
+
+
+class _RecordingDemonstrations(OnlineDemonstrations):
+    """The online source, keeping every start it was asked to demonstrate from."""
+
+    def __init__(self, task, policy):
+        super().__init__(task, policy)
+        self.starts: list[np.ndarray] = []
+
+    def demonstrate_batch(self, s0):
+        self.starts += [np.array(row) for row in s0]  # demonstrate() comes here too
+        return super().demonstrate_batch(s0)
+
+
+@pytest.mark.parametrize("reward_steps", [1, 3])
+def test_visited_starts_demonstrate_from_states_the_learner_reached(reward_steps):
+    """demo_starts="visited" with visited_fraction=1: every demonstration starts at a
+    non-terminal state of a θ⁺ roll-out (line 27), and θ⁺ is rolled out again from it."""
+    task = PointTask()
+    demos = _RecordingDemonstrations(task, Alternate())
+    config = small_config(
+        episodes=8, reward_steps=reward_steps, demo_starts="visited", visited_fraction=1.0
+    )
+    learner = RPCL(task, config, demos, seed=0)
+    policy = learner.policy_learner
+    recorded, starts_of_plus = [], []
+    original = policy.plus_rollouts
+
+    def plus_rollouts(plus, s0, greedy, record_states=False):
+        trajs = original(plus, s0, greedy, record_states)
+        if record_states:
+            recorded.extend(t.states.copy() for t in trajs)
+        else:
+            starts_of_plus.extend(np.array(row) for row in s0)
+        return trajs
+
+    policy.plus_rollouts = plus_rollouts
+    learner.train()
+    assert len(demos.starts) == learner.demonstrations_used > 0
+    assert len(recorded) == len(demos.starts)  # one recorded roll-out per demonstration
+    for start, states in zip(demos.starts, recorded, strict=True):
+        assert any(np.array_equal(start, s) for s in states[:-1])  # a non-terminal state
+    # θ⁺ started again from each moved start (all of them, at visited_fraction = 1)
+    assert [s.tolist() for s in starts_of_plus] == [s.tolist() for s in demos.starts]
+    # some start is not an initial state: the walk leaves [-0.05, 0.05] after one step
+    assert any(abs(float(s[0])) > 0.05 for s in demos.starts)
+
+
+def test_visited_starts_need_a_probability():
+    with pytest.raises(ValueError, match="visited_fraction"):
+        small_config(visited_fraction=1.5)
+    with pytest.raises(ValueError, match="demo_starts"):
+        small_config(demo_starts="anywhere")
