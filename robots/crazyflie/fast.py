@@ -1,4 +1,4 @@
-"""The crazyflie's one-copy control period, compiled (for training throughput).
+"""The crazyflie's control period compiled, for one copy and for a batch (throughput).
 
 A velocity action is tracked by an inner loop that runs at the physics rate (10 substeps of
 2 ms per 20 ms control period, :meth:`robots.crazyflie.task.Crazyflie.step`). In NumPy,
@@ -15,6 +15,16 @@ them is left to Python (:meth:`CrazyflieSimulator.on_floor`), but only where a c
 possible: the kernel returns early after a substep where the airborne drone's body origin
 is below :func:`contact_height`, the lowest height at which no geom of the drone can reach
 the floor's contact margin. In flight, one call does the ten substeps.
+
+A batch (:func:`batch_kernel`) does the same for ``B`` drones: at each substep the loop over
+copies computes each drone's thrusts and the wrench :meth:`CrazyflieSimulator.apply_thrust`
+applies as a body force, then one ``mj_step`` advances every copy. It returns early after a
+substep where some airborne drone is below :func:`contact_height`, for Python to read the
+batch's floor contacts. The wrench is ``apply_thrust``'s arithmetic in its order: ``thrust @
+wrench.T`` is OpenBLAS's dgemm, which on this FMA CPU sums the rotors in order with fused
+multiply-adds (:func:`fma`), and ``einsum("bij,bj->bi")`` is NumPy's pairwise
+``(R_i0 v_0 + R_i2 v_2) + R_i1 v_1`` added to a zeroed output; the batch's states are the
+NumPy loop's bit for bit (``tests/robots/test_crazyflie_fast.py``).
 """
 
 from __future__ import annotations
@@ -26,6 +36,8 @@ from functools import cache
 import mujoco
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.extending import intrinsic
 
 from robots.crazyflie import attitude as _attitude
 from robots.crazyflie import reward as _reward
@@ -86,6 +98,104 @@ def kernel() -> Callable:
             if airborne and z < contact_z:
                 return k, airborne  # the caller reads the contacts of substep k
         return substeps, airborne
+
+    return period
+
+
+@intrinsic
+def fma(typingctx: object, a: object, b: object, c: object) -> tuple:
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``), for compiled code only: the
+    operation OpenBLAS's dgemm kernels accumulate with on a CPU with FMA."""
+    sig = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
+
+    def codegen(context: object, builder: ir.IRBuilder, signature: object, args: list) -> object:
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@cache
+def batch_kernel() -> Callable:
+    """The compiled control period of a batch of drones driven by body forces (B ≥ 2)."""
+    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
+    attitude = _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
+    mj_step = c_mj_step()
+
+    @numba.njit(cache=False)
+    def body_force(xfrc, body, t0, t1, t2, t3, qw, qx, qy, qz, wrench, com, low, high):
+        # CrazyflieSimulator.apply_thrust for one copy, its operations in its order.
+        c0 = np.minimum(np.maximum(t0, low[0]), high[0])  # np.clip
+        c1 = np.minimum(np.maximum(t1, low[1]), high[1])
+        c2 = np.minimum(np.maximum(t2, low[2]), high[2])
+        c3 = np.minimum(np.maximum(t3, low[3]), high[3])
+        w = np.empty(6)  # thrust @ wrench.T (dgemm: fused multiply-adds in rotor order)
+        for r in range(6):
+            w[r] = fma(c3, wrench[r, 3], fma(c2, wrench[r, 2], fma(c1, wrench[r, 1],
+                       fma(c0, wrench[r, 0], 0.0))))  # fmt: skip
+        R = rotation(qw, qx, qy, qz)  # quat_to_rot, row-major
+        # body torque about the centre of mass: w[3:] - np.cross(com, w[:3])
+        m0 = w[3] - (com[1] * w[2] - com[2] * w[1])
+        m1 = w[4] - (com[2] * w[0] - com[0] * w[2])
+        m2 = w[5] - (com[0] * w[1] - com[1] * w[0])
+        for i in range(3):  # einsum("bij,bj->bi", R, ·) into a zeroed output
+            a, b, c = R[3 * i], R[3 * i + 1], R[3 * i + 2]
+            xfrc[body, i] = 0.0 + ((a * w[0] + c * w[2]) + b * w[1])
+            xfrc[body, 3 + i] = 0.0 + ((a * m0 + c * m2) + b * m1)
+
+    @numba.njit(cache=False)
+    def period(
+        model: int,
+        data: int,
+        qpos: np.ndarray,
+        qvel: np.ndarray,
+        xfrc: np.ndarray,
+        bodies: np.ndarray,
+        offset: np.ndarray,
+        airborne: np.ndarray,
+        v_ref: np.ndarray,
+        thrust: np.ndarray,
+        tracking: bool,
+        gains: np.ndarray,
+        J: np.ndarray,
+        U: np.ndarray,
+        low: np.ndarray,
+        high: np.ndarray,
+        wrench: np.ndarray,
+        com: np.ndarray,
+        start: int,
+        substeps: int,
+        takeoff: float,
+        contact_z: float,
+    ) -> int:
+        B = qpos.shape[0]
+        for k in range(start, substeps):
+            for b in range(B):
+                if tracking:  # the inner loop at the physics rate, as Crazyflie.step
+                    t0, t1, t2, t3 = attitude(
+                        v_ref[b, 0], v_ref[b, 1], v_ref[b, 2],
+                        qpos[b, 3], qpos[b, 4], qpos[b, 5], qpos[b, 6],
+                        qvel[b, 0], qvel[b, 1], qvel[b, 2], qvel[b, 3], qvel[b, 4], qvel[b, 5],
+                        gains, J, U, low, high,
+                    )  # fmt: skip
+                else:
+                    t0, t1, t2, t3 = thrust[b, 0], thrust[b, 1], thrust[b, 2], thrust[b, 3]
+                body_force(
+                    xfrc, bodies[b], t0, t1, t2, t3,
+                    qpos[b, 3], qpos[b, 4], qpos[b, 5], qpos[b, 6], wrench, com, low, high,
+                )  # fmt: skip
+            mj_step(model, data)
+            low_flight = False
+            for b in range(B):
+                z = qpos[b, 2] - offset[b, 2]  # as the batch's z - offset
+                if z > takeoff:
+                    airborne[b] = True
+                if airborne[b] and z < contact_z:
+                    low_flight = True
+            if low_flight:
+                return k  # the caller reads the contacts of substep k
+        return substeps
 
     return period
 

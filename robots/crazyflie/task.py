@@ -299,7 +299,7 @@ class Crazyflie(MujocoTask):
 
     def step(self, sim: CrazyflieSimulator, action: np.ndarray) -> StepResult:
         B = sim.batch_size
-        if B == 1 and sim.native and self.compiled_one_copy:
+        if B == 1 and sim.native and self.compiled:
             reward, _, failed, reached = self.step_one(sim, action)
             return StepResult(
                 reward=np.array([reward]),
@@ -313,6 +313,11 @@ class Crazyflie(MujocoTask):
             v_ref = self.velocity_setpoint(action)
         else:
             thrust = self.thrust_from_action(action)
+        if self.compiled and not sim.native:
+            touched = self._batch_period(sim, v_ref if tracking else None,
+                                         None if tracking else thrust)  # fmt: skip
+            return self._outcome(sim, touched, before, airborne)
+        # The NumPy loop: the reference the compiled periods are tested against (fast.py).
         touched = np.zeros(B, dtype=bool)
         for _ in range(self.frame_skip):
             if tracking:  # the inner loop runs at the physics rate
@@ -331,7 +336,7 @@ class Crazyflie(MujocoTask):
         self, sim: CrazyflieSimulator, action: np.ndarray
     ) -> tuple[float, float, bool, bool]:
         """:meth:`step` of the one copy through the compiled control period (fast.py)."""
-        if not (sim.batch_size == 1 and sim.native and self.compiled_one_copy):
+        if not (sim.batch_size == 1 and sim.native and self.compiled):
             return super().step_one(sim, action)
         before, airborne = sim.flat_qpos[POSITION].tolist(), bool(sim.airborne[0])
         if self.variant == "thrust":
@@ -404,9 +409,10 @@ class Crazyflie(MujocoTask):
             rule[getattr(reward, field.upper())] = value
         return rule
 
-    # The one-copy control period runs compiled (robots/crazyflie/fast.py): the same numbers
-    # as the loop in step(), without ~150 NumPy calls per substep. False forces the loop.
-    compiled_one_copy: ClassVar[bool] = True
+    # The control period runs compiled (robots/crazyflie/fast.py), for the one copy and for a
+    # batch: the same numbers as the loop in step(), without ~150 NumPy calls per substep.
+    # False forces the loop.
+    compiled: ClassVar[bool] = True
 
     @cached_property
     def contact_height(self) -> float:
@@ -446,11 +452,42 @@ class Crazyflie(MujocoTask):
         sim.airborne[0] = airborne
         return touched
 
+    def _batch_period(
+        self, sim: CrazyflieSimulator, v_ref: np.ndarray | None, thrust: np.ndarray | None
+    ) -> np.ndarray:
+        """One control period of a batch, compiled; returns ``touched`` ``(B,)``.
+
+        As :meth:`_one_copy_period`: the kernel stops only after a substep at which some
+        airborne drone is low enough to touch the floor, and the contacts are read here.
+        """
+        B, tracking = sim.batch_size, v_ref is not None
+        v = np.ascontiguousarray(v_ref, dtype=np.float64) if tracking else np.zeros((B, 3))
+        u = np.zeros((B, 4)) if tracking else np.ascontiguousarray(thrust, dtype=np.float64)
+        touched, k = np.zeros(B, dtype=bool), 0
+        while True:
+            k = self._batch_kernel(
+                sim.model._address, sim.data._address, sim.qpos, sim.qvel,
+                sim.data.xfrc_applied, sim.bodies, sim.offset, sim.airborne, v, u,
+                tracking, self.inner_gains, self.inertia, self.unmix,
+                self.thrust_low, self.thrust_high, sim.wrench, sim.com, k, self.frame_skip,
+                self.takeoff_height, self.contact_height,
+            )  # fmt: skip
+            if k >= self.frame_skip:
+                return touched
+            touched |= sim.airborne & sim.on_floor()
+            k += 1
+
     @cached_property
     def _period_kernel(self) -> Any:
         from robots.crazyflie import fast  # numba compiles it on first use (~1-4 s)
 
         return fast.kernel()
+
+    @cached_property
+    def _batch_kernel(self) -> Any:
+        from robots.crazyflie import fast
+
+        return fast.batch_kernel()
 
     @cached_property
     def _compiled_outcome(self) -> Any:

@@ -312,7 +312,7 @@ def test_step_paths_give_the_same_rewards(task_id: str, monkeypatch) -> None:
     s0 = task.sample_initial_states(task.training_rng(6), 3)
     runs = {}
     for compiled in (False, True):
-        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        monkeypatch.setattr(type(task), "compiled", compiled)
         runs[compiled] = [rollout(task, policy, s[None], record=True) for s in s0]
     batch = rollout(task, policy, s0, record=True)
     for i, (slow, fast) in enumerate(zip(runs[False], runs[True], strict=True)):

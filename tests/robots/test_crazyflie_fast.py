@@ -98,7 +98,7 @@ def test_compiled_one_copy_period_equals_the_numpy_loop(task_id, monkeypatch):
     s0 = task.sample_initial_states(task.training_rng(4), 2)
     runs = {}
     for compiled in (False, True):
-        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        monkeypatch.setattr(type(task), "compiled", compiled)
         runs[compiled] = [rollout(task, policy, s[None], record=True) for s in s0]
     for slow, fast in zip(runs[False], runs[True], strict=True):
         assert np.array_equal(slow.trajectories[0], fast.trajectories[0])
@@ -115,7 +115,7 @@ def test_compiled_one_copy_step_results_equal_the_numpy_loop(monkeypatch):
     actions = np.random.default_rng(0).choice([0, 1, 3, 5, 5, 5, 6], size=150)
     results = {}
     for compiled in (False, True):
-        monkeypatch.setattr(type(task), "compiled_one_copy", compiled)
+        monkeypatch.setattr(type(task), "compiled", compiled)
         sim = task.make_simulator(1)
         sim.set_state(s0)
         results[compiled] = [task.step(sim, np.array([a])) for a in actions]
@@ -143,3 +143,67 @@ def test_contact_height_bounds_every_floor_contact():
     data.qpos[:] = standing[:7] - [0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0]  # pressed 1 mm in
     mujoco.mj_forward(model, data)
     assert data.ncon > 0 and standing[2] < h
+
+
+def _varied_batch_run(task, B: int, steps: int) -> list[tuple[np.ndarray, ...]]:
+    """A batch stepped from varied states: half on the floor, half in the air (tilted,
+    moving), random actions (climbs, descents, rotor cuts), a third of the copies re-set every
+    60 steps as :class:`rpcl.vec_env.TaskVecEnv` resets them. Every record after each step."""
+    rng = np.random.default_rng(0)
+    s0 = task.sample_initial_states(task.training_rng(0), B)
+    air = np.arange(B) >= B // 2
+    s0[air, 2] = rng.uniform(0.0, 1.0, air.sum())
+    q = rng.normal(size=(air.sum(), 4)) * [1.0, 0.3, 0.3, 0.3] + [2.0, 0.0, 0.0, 0.0]
+    s0[air, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    s0[air, 7:] = rng.uniform(-1.0, 1.0, (air.sum(), 6))
+    sim = task.make_simulator(B)
+    sim.set_state(s0)
+    records = []
+    for t in range(steps):
+        if task.action_spec.discrete:
+            a = rng.choice([0, 1, 3, 5, 5, 6, 6, 6], size=B)
+        elif task.variant == "thrust":
+            a = rng.uniform(0.2, 0.8, (B, 4)) if t % 60 < 30 else rng.uniform(0.0, 0.6, (B, 4))
+        else:
+            a = rng.uniform(-0.5, 0.5, (B, 3))
+        r = task.step(sim, a)
+        records.append((sim.get_state(), sim.airborne.copy(), sim.data.xfrc_applied.copy(),
+                        r.reward, r.failed, r.reached))  # fmt: skip
+        if t % 60 == 59:
+            rows = np.arange(B) % 3 == 0
+            state = sim.get_state()
+            state[rows] = task.sample_initial_states(task.training_rng(t), B)[rows]
+            sim.set_state(state, rows=rows)
+    return records
+
+
+@pytest.mark.parametrize("task_id", ["crazyflie", "crazyflie-continuous", "crazyflie-thrust"])
+def test_compiled_batch_period_equals_the_numpy_loop(task_id, monkeypatch):
+    """The compiled batch control period (fast.batch_kernel) and the NumPy loop of
+    Crazyflie.step: the same states, take-off flags, body forces, rewards and outcomes, bit
+    for bit, over a few hundred steps from varied states with crashes and re-sets, and over
+    whole episodes of a batch that takes off and lands."""
+    from controllers import load_demonstrator
+    from rpcl.evaluation import rollout
+
+    task = load_task(task_id)
+    policy = _ClimbThenDrop() if task_id == "crazyflie-thrust" else load_demonstrator("pi", task)
+    s0 = task.sample_initial_states(task.training_rng(4), 3)
+    varied, episodes = {}, {}
+    for compiled in (False, True):
+        monkeypatch.setattr(type(task), "compiled", compiled)
+        varied[compiled] = _varied_batch_run(task, B=6, steps=240)
+        episodes[compiled] = rollout(task, policy, s0, record=True)
+    for slow, fast in zip(varied[False], varied[True], strict=True):
+        for a, b in zip(slow, fast, strict=True):
+            assert np.array_equal(a.view(np.uint8), b.view(np.uint8))  # -0.0 and NaN too
+    assert any(r[4].any() for r in varied[True])  # crashes
+    slow, fast = episodes[False], episodes[True]
+    for field in ("trajectories", "rewards"):
+        for a, b in zip(getattr(slow, field), getattr(fast, field), strict=True):
+            assert np.array_equal(a, b)
+    assert np.array_equal(slow.scores, fast.scores)
+    assert np.array_equal(slow.success, fast.success) and np.array_equal(slow.failed, fast.failed)
+    assert (fast.lengths < task.time_limit).all(), "the episodes must end on the floor"
+    if task_id != "crazyflie-thrust":
+        assert fast.success.all()  # landings inside the circle
