@@ -12,14 +12,15 @@ IEEE arithmetic without fast-math contraction: the thrusts are the NumPy path's 
 
 Landing needs the floor contacts after each substep once the drone is airborne. Reading
 them is left to Python (:meth:`CrazyflieSimulator.on_floor`), but only where a contact is
-possible: the kernel returns early after a substep where the airborne drone's body origin
-is below :func:`contact_height`, the lowest height at which no geom of the drone can reach
-the floor's contact margin. In flight, one call does the ten substeps.
+possible: the kernel returns early after a substep where some geom of the airborne drone
+that can collide with the floor might be within the floor's contact margin at the drone's
+current position and attitude (:func:`contact_bounds`, :func:`may_touch`). In flight, and
+hovering level just above the floor, one call does the ten substeps.
 
 A batch (:func:`batch_kernel`) does the same for ``B`` drones: at each substep the loop over
 copies computes each drone's thrusts and the wrench :meth:`CrazyflieSimulator.apply_thrust`
 applies as a body force, then one ``mj_step`` advances every copy. It returns early after a
-substep where some airborne drone is below :func:`contact_height`, for Python to read the
+substep where some airborne drone :func:`may_touch` the floor, for Python to read the
 batch's floor contacts. The wrench is ``apply_thrust``'s arithmetic in its order: ``thrust @
 wrench.T`` is OpenBLAS's dgemm, which on this FMA CPU sums the rotors in order with fused
 multiply-adds (:func:`fma`), and ``einsum("bij,bj->bi")`` is NumPy's pairwise
@@ -79,7 +80,7 @@ def kernel() -> Callable:
         start: int,
         substeps: int,
         takeoff: float,
-        contact_z: float,
+        feet: np.ndarray,
         airborne: bool,
     ) -> tuple[int, bool]:
         for k in range(start, substeps):
@@ -95,7 +96,7 @@ def kernel() -> Callable:
             z = qpos[2] - 0.0  # as the batch's z - offset (0 for the one copy)
             if z > takeoff:
                 airborne = True
-            if airborne and z < contact_z:
+            if airborne and may_touch(z, qpos[3], qpos[4], qpos[5], qpos[6], feet):
                 return k, airborne  # the caller reads the contacts of substep k
         return substeps, airborne
 
@@ -167,7 +168,7 @@ def batch_kernel() -> Callable:
         start: int,
         substeps: int,
         takeoff: float,
-        contact_z: float,
+        feet: np.ndarray,
     ) -> int:
         B = qpos.shape[0]
         for k in range(start, substeps):
@@ -191,7 +192,9 @@ def batch_kernel() -> Callable:
                 z = qpos[b, 2] - offset[b, 2]  # as the batch's z - offset
                 if z > takeoff:
                     airborne[b] = True
-                if airborne[b] and z < contact_z:
+                if airborne[b] and may_touch(
+                    z, qpos[b, 3], qpos[b, 4], qpos[b, 5], qpos[b, 6], feet
+                ):
                     low_flight = True
             if low_flight:
                 return k  # the caller reads the contacts of substep k
@@ -209,20 +212,43 @@ def outcome() -> Callable:
     return _compiled(_reward.outcome, _rotation_columns=rotation, glide_distance=glide)
 
 
-def contact_height(model: mujoco.MjModel, body: int, floor: int) -> float:
-    """Body-origin height below which some geom of ``body`` could touch geom ``floor``.
+def contact_bounds(model: mujoco.MjModel, body: int, floor: int) -> np.ndarray:
+    """Where the geoms of ``body`` that can collide with geom ``floor`` could touch it.
 
-    Every point of geom ``g`` lies within ``|geom_pos_g| + geom_rbound_g`` of the body
-    origin, whatever the attitude; MuJoCo reports a contact when two geoms come closer than
-    their margin. Above the returned height (plus a millimetre of slack) no contact exists.
-    A floor that is not a horizontal plane gives ``inf``: every airborne substep is then
-    checked in Python (correct, only slower).
+    Row ``(p_x, p_y, p_z, h)`` per such geom: ``p`` its position in the body frame, ``h`` the
+    body-origin height below which the geom could come within the contact margin. Every
+    point of a geom lies within ``geom_rbound`` of its centre ``z + (R p)_z``; MuJoCo reports
+    a contact when two geoms come closer than their margin; so at ``z + (R p)_z ≥ h`` (a
+    millimetre of slack included) no contact with the floor exists (:func:`may_touch`).
+    Geoms the contype/conaffinity filter keeps from the floor never touch it (all geoms
+    count if the model declares explicit contact pairs). A floor that is not a horizontal
+    plane gives one row that always may touch: every airborne substep is then checked in
+    Python (correct, only slower).
     """
     level = np.allclose(model.geom_quat[floor], [1.0, 0.0, 0.0, 0.0])
     if model.geom_type[floor] != mujoco.mjtGeom.mjGEOM_PLANE or not level:
-        return float("inf")
+        return np.array([[0.0, 0.0, 0.0, np.inf]])
     geoms = np.flatnonzero(model.geom_bodyid == body)
-    reach = np.linalg.norm(model.geom_pos[geoms], axis=1) + model.geom_rbound[geoms]
-    margin = model.geom_margin[geoms].max() + model.geom_margin[floor]
+    if model.npair == 0:
+        filtered = (model.geom_contype[geoms] & model.geom_conaffinity[floor]) | (
+            model.geom_conaffinity[geoms] & model.geom_contype[floor]
+        )
+        geoms = geoms[filtered != 0]
     floor_z = model.geom_pos[floor, 2]  # a plane's height in the world frame
-    return float(floor_z + reach.max() + margin + 1e-3)
+    margin = model.geom_margin[geoms] + model.geom_margin[floor]
+    h = floor_z + model.geom_rbound[geoms] + margin + 1e-3
+    return np.column_stack([model.geom_pos[geoms], h])
+
+
+@numba.njit(cache=False)
+def may_touch(z: float, qw: float, qx: float, qy: float, qz: float, feet: np.ndarray) -> bool:
+    """Whether some geom of :func:`contact_bounds` could touch the floor with the body origin
+    at height ``z`` and attitude ``q`` (normalised here; a bound, so rounding is immaterial
+    beside the bound's millimetre of slack)."""
+    n = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    w, x, y, zq = qw / n, qx / n, qy / n, qz / n
+    r0, r1, r2 = 2 * (x * zq - w * y), 2 * (y * zq + w * x), 1 - 2 * (x * x + y * y)
+    for g in range(feet.shape[0]):
+        if not z + r0 * feet[g, 0] + r1 * feet[g, 1] + r2 * feet[g, 2] >= feet[g, 3]:
+            return True  # (NaN may touch)
+    return False

@@ -415,21 +415,21 @@ class Crazyflie(MujocoTask):
     compiled: ClassVar[bool] = True
 
     @cached_property
-    def contact_height(self) -> float:
-        """Body height above which the one drone cannot touch the floor (see fast.py)."""
+    def contact_bounds(self) -> np.ndarray:
+        """The drone's floor-contact bounds of the compiled periods (fast.contact_bounds)."""
         from robots.crazyflie import fast
 
         floor = int(
             np.flatnonzero((self.model.geom_bodyid == 0) & (self.model.geom_contype > 0))[0]
         )
         body = int(self.model.geom_bodyid[np.flatnonzero(self.model.geom_bodyid > 0)[0]])
-        return fast.contact_height(self.model, body, floor)
+        return fast.contact_bounds(self.model, body, floor)
 
     def _one_copy_period(self, sim: CrazyflieSimulator, v_ref: np.ndarray | None) -> np.ndarray:
         """One control period of the one copy, compiled; returns ``touched`` as ``(1,)``.
 
         The kernel runs the substeps and stops early only after a substep at which the
-        airborne drone is low enough to touch the floor; that substep's contacts are read
+        airborne drone may touch the floor (fast.may_touch); that substep's contacts are read
         here (:meth:`CrazyflieSimulator.on_floor`), exactly as the loop in :meth:`step`.
         """
         period = self._period_kernel
@@ -442,7 +442,7 @@ class Crazyflie(MujocoTask):
                 sim.model._address, data._address, sim.flat_qpos, sim.flat_qvel, sim.flat_ctrl,
                 v, tracking, self.inner_gains, self.inertia, self.unmix,
                 self.thrust_low, self.thrust_high, k, self.frame_skip,
-                self.takeoff_height, self.contact_height, airborne,
+                self.takeoff_height, self.contact_bounds, airborne,
             )  # fmt: skip
             if k >= self.frame_skip:
                 break
@@ -458,7 +458,7 @@ class Crazyflie(MujocoTask):
         """One control period of a batch, compiled; returns ``touched`` ``(B,)``.
 
         As :meth:`_one_copy_period`: the kernel stops only after a substep at which some
-        airborne drone is low enough to touch the floor, and the contacts are read here.
+        airborne drone may touch the floor, and the contacts are read here.
         """
         B, tracking = sim.batch_size, v_ref is not None
         v = np.ascontiguousarray(v_ref, dtype=np.float64) if tracking else np.zeros((B, 3))
@@ -470,7 +470,7 @@ class Crazyflie(MujocoTask):
                 sim.data.xfrc_applied, sim.bodies, sim.offset, sim.airborne, v, u,
                 tracking, self.inner_gains, self.inertia, self.unmix,
                 self.thrust_low, self.thrust_high, sim.wrench, sim.com, k, self.frame_skip,
-                self.takeoff_height, self.contact_height,
+                self.takeoff_height, self.contact_bounds,
             )  # fmt: skip
             if k >= self.frame_skip:
                 return touched

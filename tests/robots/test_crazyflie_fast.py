@@ -124,25 +124,36 @@ def test_compiled_one_copy_step_results_equal_the_numpy_loop(monkeypatch):
             assert np.array_equal(getattr(slow, field), getattr(fast, field)), field
 
 
-def test_contact_height_bounds_every_floor_contact():
-    """Above ``contact_height`` no attitude lets a geom touch the floor (so the kernel may
-    skip the contact check there); standing on the floor is below it."""
+def test_contact_bounds_bound_every_floor_contact():
+    """At any attitude, with the body origin where :func:`fast.may_touch` says no geom can
+    touch the floor (just above the bound), MuJoCo finds no contact (so the kernels may skip
+    the contact check there); standing pressed into the floor may touch, and so does every
+    geom's bound; hovering level 2 cm up may not."""
     import mujoco
 
+    from robots.crazyflie import fast
+
     task = load_task("crazyflie")
-    h = task.contact_height
+    feet = task.contact_bounds
     model = task.model
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
     for _ in range(300):
         q = rng.normal(size=4)
-        data.qpos[:] = [0.0, 0.0, h, *(q / np.linalg.norm(q))]
+        q /= np.linalg.norm(q)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, q)
+        z = np.max(feet[:, 3] - feet[:, :3] @ R.reshape(3, 3)[2]) + 1e-9  # lowest safe
+        assert not fast.may_touch(z, *q, feet)
+        assert fast.may_touch(z - 2e-9, *q, feet)
+        data.qpos[:] = [0.0, 0.0, z, *q]
         mujoco.mj_forward(model, data)
         assert data.ncon == 0
     standing = task.sample_initial_states(task.training_rng(0), 1)[0]  # feet on the floor
     data.qpos[:] = standing[:7] - [0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 0.0]  # pressed 1 mm in
     mujoco.mj_forward(model, data)
-    assert data.ncon > 0 and standing[2] < h
+    assert data.ncon > 0 and fast.may_touch(data.qpos[2], *data.qpos[3:7], feet)
+    assert not fast.may_touch(0.02, 1.0, 0.0, 0.0, 0.0, feet)
 
 
 def _varied_batch_run(task, B: int, steps: int) -> list[tuple[np.ndarray, ...]]:
