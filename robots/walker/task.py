@@ -218,21 +218,24 @@ class Walker(MujocoTask):
 
     def lowest_point(self, qpos: np.ndarray) -> np.ndarray:
         """Lowest z of the robot's capsules at each ``qpos`` row (floor at z = 0)."""
-        m = self.model
-        data = mujoco.MjData(m)
-        robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
+        m, data = self.model, self._kinematics_data
+        robot = np.flatnonzero(m.geom_bodyid != 0)
+        half_length, radius = m.geom_size[robot, 1], m.geom_size[robot, 0]
         low = np.empty(len(qpos))
         for i, q in enumerate(qpos):
             data.qpos[:] = q
             mujoco.mj_kinematics(m, data)
-            z = [
-                data.geom_xpos[g, 2]
-                - abs(data.geom_xmat[g].reshape(3, 3)[2, 2]) * m.geom_size[g, 1]
-                - m.geom_size[g, 0]
-                for g in robot
-            ]
-            low[i] = min(z)
+            # A capsule's lowest point: its centre, less the half-length along its axis's
+            # vertical component (xmat[2, 2]) and the radius.
+            z = data.geom_xpos[robot, 2] - np.abs(data.geom_xmat[robot, 8]) * half_length - radius
+            low[i] = z.min()
         return low
+
+    @cached_property
+    def _kinematics_data(self) -> mujoco.MjData:
+        """Scratch MjData of :meth:`lowest_point` (mj_kinematics reads only qpos): one per
+        task, not one per call (a reset of one copy drew its state through ~1 ms of it)."""
+        return mujoco.MjData(self.model)
 
     # -- observation, step --------------------------------------------------------------
     def observe(self, state: np.ndarray) -> np.ndarray:
