@@ -11,7 +11,8 @@ actions from one seeded generator, episodes reset copy by copy) of:
   control step, nothing else (no policy, no reward, no observation, no resets);
 
 then the ratios TaskVecEnv / SyncVectorEnv (the target is ≥ 3) and TaskVecEnv / raw.
-All three run back to back in one process on the same machine.
+All three run back to back in one process on the same machine, each after one untimed step
+(numba compiles the drone's kernels on first use, ~1-3 s, which is not a step's cost).
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ def measure(task_id: str, B: int = 16, steps: int = 2000) -> dict[str, float]:
     rng = task.training_rng(0)
     vec = TaskVecEnv(task, B, lambda: task.sample_initial_states(rng, 1)[0])
     vec.reset()
+    vec.step_async(actions[0])
+    vec.step_wait()  # compiles, untimed
     start = time.perf_counter()
     for a in actions:
         vec.step_async(a)
@@ -51,6 +54,7 @@ def measure(task_id: str, B: int = 16, steps: int = 2000) -> dict[str, float]:
 
     sync = gym.vector.SyncVectorEnv([lambda: RobotEnv(load_task(task_id)) for _ in range(B)])
     sync.reset(seed=0)
+    sync.step(actions[0])  # compiles, untimed
     start = time.perf_counter()
     for a in actions:
         sync.step(a)
@@ -58,6 +62,7 @@ def measure(task_id: str, B: int = 16, steps: int = 2000) -> dict[str, float]:
 
     sim = task.make_simulator(B)
     sim.set_state(task.sample_initial_states(np.random.default_rng(0), B))
+    mujoco.mj_step(sim.model, sim.data, task.frame_skip)
     start = time.perf_counter()
     for _ in range(steps):
         mujoco.mj_step(sim.model, sim.data, task.frame_skip)
