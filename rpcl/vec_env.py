@@ -79,20 +79,23 @@ class TaskVecEnv(VecEnv):
         self.env_steps = 0
         self._actions: np.ndarray | None = None
         B = n_envs
-        self._steps = np.zeros(B, dtype=np.int64)
+        self._steps = np.zeros(B, dtype=np.int64)  # control steps, held ones included
         self._held = np.zeros(B, dtype=bool)  # ended, held in s_T (termination-free)
-        self._obs: list[list[np.ndarray]] = [[] for _ in range(B)]
-        self._acts: list[list[np.ndarray]] = [[] for _ in range(B)]
-        self._rewards: list[list[float]] = [[] for _ in range(B)]
         self._score = np.zeros(B)
+        # The episodes being recorded, one column per copy: row t of copy i is its step t
+        # (written for all copies at once, copied out when the episode ends).
+        self._length = np.zeros(B, dtype=np.int64)  # transitions recorded
+        rows, shape = 64, () if self.discrete else task.action_spec.shape  # rows: grown on demand
+        self._obs_log = np.zeros((rows, B, task.observation_dim), dtype=np.float32)
+        self._act_log = np.zeros((rows, B, *shape), dtype=np.int64 if self.discrete else float)
+        self._reward_log = np.zeros((rows, B), dtype=np.float32)
 
     # -- VecEnv -------------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
         state = np.stack([self.draw_s0() for _ in range(self.num_envs)])
         self.sim.set_state(state)
         obs = self.task.observe(self.sim.get_state()).astype(np.float32)
-        for i in range(self.num_envs):
-            self._start(i, obs[i])
+        self._start(np.ones(self.num_envs, dtype=bool), obs)
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -101,45 +104,43 @@ class TaskVecEnv(VecEnv):
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         task, B, held = self.task, self.num_envs, self._held
         a = self.task.check_action(self._actions, B)  # discrete: ints; continuous: clipped
-        if held.any():
+        holding = held.any()  # only on a termination-free version
+        if holding:
             a = np.where(held.reshape(-1, *[1] * (a.ndim - 1)), task.null_action(B), a)
-        before = self.sim.get_state()
+            before = self.sim.get_state()
         result = task.step(self.sim, a)
         state = self.sim.get_state()
-        if held.any():  # held copies stay in their terminal state
+        if holding:  # held copies stay in their terminal state
             state[held] = before[held]
             self.sim.set_state(state, rows=held)
         obs = task.observe(state).astype(np.float32)
-        rewards = np.where(held, task.absorbing_reward, result.reward).astype(np.float32)
+        rewards = result.reward.astype(np.float32)
         active = ~held
-        self.env_steps += int(active.sum())
+        if holding:
+            rewards[held] = task.absorbing_reward
+        self._record(active, obs, a, result.reward, result.score)
         self._steps += 1
         ended = active & (result.failed | result.reached)
         terminated = ended & (not task.absorbing)
         truncated = ~terminated & (self._steps >= task.time_limit)
         dones = terminated | truncated
+        closing = ended | (dones & active)
+        if closing.any():
+            self._finish(np.flatnonzero(closing), state, result.failed & ended, ended)
+        if task.absorbing:
+            self._held = held | ended
         infos: list[dict[str, Any]] = [{} for _ in range(B)]
-        for i in np.flatnonzero(active):
-            self._obs[i].append(obs[i])
-            self._acts[i].append(a[i])
-            self._rewards[i].append(float(result.reward[i]))
-            self._score[i] += float(result.score[i])
-        for i in np.flatnonzero(ended | (dones & active)):
-            failed = bool(ended[i] and result.failed[i])
-            self._finish(i, state[i], failed=failed, reached=bool(ended[i]) and not failed)
-        self._held = held | (ended & bool(task.absorbing))
-        for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = obs[i].copy()
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
         if dones.any():  # per-copy reset, in copy order
+            rows = np.flatnonzero(dones)
+            for i in rows:
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             fresh = state.copy()
-            for i in np.flatnonzero(dones):
+            for i in rows:
                 fresh[i] = self.draw_s0()
             self.sim.set_state(fresh, rows=dones)
-            new_obs = task.observe(self.sim.get_state()).astype(np.float32)
-            for i in np.flatnonzero(dones):
-                obs[i] = new_obs[i]
-                self._start(i, new_obs[i])
+            obs[rows] = task.observe(self.sim.get_state()[rows]).astype(np.float32)
+            self._start(dones, obs)
         return obs, rewards, dones, infos
 
     def close(self) -> None:
@@ -168,29 +169,59 @@ class TaskVecEnv(VecEnv):
         out, self.finished = self.finished, []
         return out
 
-    def _start(self, i: int, obs: np.ndarray) -> None:
-        self._steps[i] = 0
-        self._held[i] = False
-        self._obs[i], self._acts[i], self._rewards[i] = [obs], [], []
-        self._score[i] = 0.0
+    def _start(self, rows: np.ndarray, obs: np.ndarray) -> None:
+        """Begin the episodes of the copies ``rows`` (a mask) at observations ``obs[rows]``."""
+        self._steps[rows] = 0
+        self._held[rows] = False
+        self._score[rows] = 0.0
+        self._length[rows] = 0
+        self._obs_log[0, rows] = obs[rows]
 
-    def _finish(self, i: int, state: np.ndarray, failed: bool, reached: bool) -> None:
-        """Close copy ``i``'s episode record (as :func:`rpcl.rollout.run_episode` does)."""
-        score = self._score[i] + float(
-            self.task.terminal_score(state[None], np.array([not failed]))[0]
-        )
-        T = len(self._acts[i])
-        self.finished.append(
-            Trajectory(
-                obs=np.asarray(self._obs[i], dtype=np.float32),
-                actions=np.asarray(self._acts[i]),
-                env_rewards=np.asarray(self._rewards[i], dtype=np.float32),
-                failed=failed,
-                reached=reached,
-                truncated=not (failed or reached) and T >= self.task.time_limit,
-                score=score,
+    def _record(
+        self, active: np.ndarray, obs: np.ndarray, a: np.ndarray, reward: np.ndarray,
+        score: np.ndarray,
+    ) -> None:  # fmt: skip
+        """Append a step to the episodes of the ``active`` copies (all but the held ones)."""
+        if len(self._obs_log) <= self._length.max() + 1:  # room for another step: grow
+            grow = max(len(self._obs_log), 64)
+            self._obs_log = _extended(self._obs_log, grow)
+            self._act_log = _extended(self._act_log, grow)
+            self._reward_log = _extended(self._reward_log, grow)
+        rows = np.flatnonzero(active)
+        t = self._length[rows]
+        self._act_log[t, rows] = a[rows]
+        self._reward_log[t, rows] = reward[rows]
+        self._obs_log[t + 1, rows] = obs[rows]
+        self._score[rows] += score[rows]
+        self._length[rows] += 1
+        self.env_steps += len(rows)
+
+    def _finish(
+        self, rows: np.ndarray, state: np.ndarray, failed: np.ndarray, ended: np.ndarray
+    ) -> None:
+        """Close the episode records of copies ``rows``, in copy order (as
+        :func:`rpcl.rollout.run_episode` closes one); ``failed``/``ended`` over all copies."""
+        success = ~failed[rows]
+        final = self._score[rows] + self.task.terminal_score(state[rows], success)
+        for i, score in zip(rows, final, strict=True):
+            T = int(self._length[i])
+            reached = bool(ended[i] and not failed[i])
+            self.finished.append(
+                Trajectory(
+                    obs=self._obs_log[: T + 1, i].copy(),
+                    actions=self._act_log[:T, i].copy(),
+                    env_rewards=self._reward_log[:T, i].copy(),
+                    failed=bool(failed[i]),
+                    reached=reached,
+                    truncated=not (failed[i] or reached) and T >= self.task.time_limit,
+                    score=score,
+                )
             )
-        )
+
+
+def _extended(log: np.ndarray, steps: int) -> np.ndarray:
+    """``log`` with ``steps`` more (zero) rows."""
+    return np.concatenate([log, np.zeros((steps, *log.shape[1:]), dtype=log.dtype)])
 
 
 class SourceRewards(VecEnvWrapper):
