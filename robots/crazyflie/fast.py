@@ -57,10 +57,17 @@ def _compiled(fn: Callable, **jitted: Callable) -> Callable:
 
 
 @cache
+def _inner_loop() -> tuple[Callable, Callable]:
+    """:func:`robots.crazyflie.attitude._rotation_columns` and ``attitude_thrusts``,
+    compiled once for every kernel here."""
+    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
+    return rotation, _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
+
+
+@cache
 def kernel() -> Callable:
     """The compiled control period (built and compiled once per process, ~1 s)."""
-    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
-    attitude = _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
+    _, attitude = _inner_loop()
     mj_step = c_mj_step()
 
     @numba.njit(cache=False)
@@ -120,8 +127,7 @@ def fma(typingctx: object, a: object, b: object, c: object) -> tuple:
 @cache
 def batch_kernel() -> Callable:
     """The compiled control period of a batch of drones driven by body forces (B ≥ 2)."""
-    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
-    attitude = _compiled(_attitude.attitude_thrusts, _rotation_columns=rotation)
+    rotation, attitude = _inner_loop()
     mj_step = c_mj_step()
 
     @numba.njit(cache=False)
@@ -207,7 +213,7 @@ def batch_kernel() -> Callable:
 def outcome() -> Callable:
     """:func:`robots.crazyflie.reward.outcome` compiled for floats: the one copy's success,
     failure and environment reward from the same source as the batch's."""
-    rotation = numba.njit(cache=False)(_attitude._rotation_columns)
+    rotation, _ = _inner_loop()
     glide = numba.njit(cache=False)(_reward.glide_distance)
     return _compiled(_reward.outcome, _rotation_columns=rotation, glide_distance=glide)
 
