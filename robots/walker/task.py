@@ -218,13 +218,11 @@ class Walker(MujocoTask):
 
     def lowest_point(self, qpos: np.ndarray) -> np.ndarray:
         """Lowest z of the robot's capsules at each ``qpos`` row (floor at z = 0)."""
-        m, data = self.model, self._kinematics_data
-        robot = np.flatnonzero(m.geom_bodyid != 0)
-        half_length, radius = m.geom_size[robot, 1], m.geom_size[robot, 0]
+        data, robot, half_length, radius = self._capsules
         low = np.empty(len(qpos))
-        for i, q in enumerate(qpos):
-            data.qpos[:] = q
-            mujoco.mj_kinematics(m, data)
+        for i, row in enumerate(qpos):
+            data.qpos[:] = row
+            mujoco.mj_kinematics(self.model, data)
             # A capsule's lowest point: its centre, less the half-length along its axis's
             # vertical component (xmat[2, 2]) and the radius.
             z = data.geom_xpos[robot, 2] - np.abs(data.geom_xmat[robot, 8]) * half_length - radius
@@ -232,10 +230,14 @@ class Walker(MujocoTask):
         return low
 
     @cached_property
-    def _kinematics_data(self) -> mujoco.MjData:
-        """Scratch MjData of :meth:`lowest_point` (mj_kinematics reads only qpos): one per
-        task, not one per call (a reset of one copy drew its state through ~1 ms of it)."""
-        return mujoco.MjData(self.model)
+    def _capsules(self) -> tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`lowest_point` reads, made once per task: a scratch MjData
+        (mj_kinematics reads only qpos), the robot's geoms, their half-lengths and radii.
+        A reset of one copy drew its state through ~1.5 ms of a new MjData and per-geom
+        Python before."""
+        m = self.model
+        robot = np.flatnonzero(m.geom_bodyid != 0)
+        return mujoco.MjData(m), robot, m.geom_size[robot, 1].copy(), m.geom_size[robot, 0].copy()
 
     # -- observation, step --------------------------------------------------------------
     def observe(self, state: np.ndarray) -> np.ndarray:
