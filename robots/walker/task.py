@@ -218,21 +218,26 @@ class Walker(MujocoTask):
 
     def lowest_point(self, qpos: np.ndarray) -> np.ndarray:
         """Lowest z of the robot's capsules at each ``qpos`` row (floor at z = 0)."""
-        m = self.model
-        data = mujoco.MjData(m)
-        robot = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
+        data, robot, half_length, radius = self._capsules
         low = np.empty(len(qpos))
-        for i, q in enumerate(qpos):
-            data.qpos[:] = q
-            mujoco.mj_kinematics(m, data)
-            z = [
-                data.geom_xpos[g, 2]
-                - abs(data.geom_xmat[g].reshape(3, 3)[2, 2]) * m.geom_size[g, 1]
-                - m.geom_size[g, 0]
-                for g in robot
-            ]
-            low[i] = min(z)
+        for i, row in enumerate(qpos):
+            data.qpos[:] = row
+            mujoco.mj_kinematics(self.model, data)
+            # A capsule's lowest point: its centre, less the half-length along its axis's
+            # vertical component (xmat[2, 2]) and the radius.
+            z = data.geom_xpos[robot, 2] - np.abs(data.geom_xmat[robot, 8]) * half_length - radius
+            low[i] = z.min()
         return low
+
+    @cached_property
+    def _capsules(self) -> tuple[mujoco.MjData, np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`lowest_point` reads, made once per task: a scratch MjData
+        (mj_kinematics reads only qpos), the robot's geoms, their half-lengths and radii.
+        A reset of one copy drew its state through ~1.5 ms of a new MjData and per-geom
+        Python before."""
+        m = self.model
+        robot = np.flatnonzero(m.geom_bodyid != 0)
+        return mujoco.MjData(m), robot, m.geom_size[robot, 1].copy(), m.geom_size[robot, 0].copy()
 
     # -- observation, step --------------------------------------------------------------
     def observe(self, state: np.ndarray) -> np.ndarray:
