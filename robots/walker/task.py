@@ -248,18 +248,25 @@ class Walker(MujocoTask):
             axis=1,
         )
 
-    def fallen(self, state: np.ndarray) -> np.ndarray:
-        """Failure test on a batch of states (see the class docstring for the limits)."""
-        height = state[:, self.height] + self.torso_reference_height
+    def fails(self, height: Any, pitch: Any, diverged: Any) -> Any:
+        """The failure rule, on one copy's floats or a batch's arrays (the class docstring
+        gives the limits): the torso below ``min_height`` (``height`` is ``rootz``, its
+        offset from :attr:`torso_reference_height`), pitched beyond ``max_pitch``, or the
+        state no longer finite (``diverged``)."""
         return (
-            (height < self.min_height)
-            | (np.abs(state[:, self.pitch]) > self.max_pitch)
-            | ~np.all(np.isfinite(state), axis=1)
+            (height + self.torso_reference_height < self.min_height)
+            | (abs(pitch) > self.max_pitch)
+            | diverged
         )
 
+    def fallen(self, state: np.ndarray) -> np.ndarray:
+        """:meth:`fails` on a batch of states, shape ``(B,)``."""
+        diverged = ~np.all(np.isfinite(state), axis=1)
+        return self.fails(state[:, self.height], state[:, self.pitch], diverged)
+
     def step_one(self, sim: MujocoSimulator, action: np.ndarray) -> tuple[float, float, bool, bool]:
-        """:meth:`step` of one copy (training roll-outs): the same expressions on floats,
-        without the batch's state copy and :class:`StepResult` arrays."""
+        """:meth:`step` of one copy (training roll-outs): the same score and failure rule
+        (:meth:`fails`) on floats, without the batch's state copy and :class:`StepResult`."""
         if sim.batch_size != 1:
             return super().step_one(sim, action)
         action = np.asarray(action, dtype=np.float64).reshape(1, 6)
@@ -268,11 +275,8 @@ class Walker(MujocoTask):
         qpos, qvel = sim.qpos.tolist()[0], sim.qvel.tolist()[0]
         effort = self.effort_weight * np.sum(action**2, axis=1)[0] * self.control_period
         score = float((qpos[self.x] - x_before) - effort)
-        failed = (
-            qpos[self.height] + self.torso_reference_height < self.min_height
-            or abs(qpos[self.pitch]) > self.max_pitch
-            or not all(map(math.isfinite, qpos + qvel))
-        )
+        diverged = not all(map(math.isfinite, qpos + qvel))
+        failed = self.fails(qpos[self.height], qpos[self.pitch], diverged)
         score = score if math.isfinite(score) else 0.0
         return float(self.env_reward(score, failed)), score, failed, False
 
