@@ -321,7 +321,11 @@ class Task(ABC):
         return None
 
     def terminal_score(self, state: np.ndarray, reached: np.ndarray) -> np.ndarray:
-        """Score added at the end of each episode (zero unless the task overrides it)."""
+        """Score added at the end of each episode (zero unless the task overrides it).
+
+        ``state`` is the state each episode ended in, ``reached`` whether it ended at its
+        goal (false where it failed or the time limit cut it), as every roll-out passes it
+        (:func:`rpcl.rollout.run_batch`, :func:`rpcl.rollout.run_episode`)."""
         return np.zeros(len(state))
 
     def null_action(self, batch_size: int) -> np.ndarray:
@@ -331,17 +335,17 @@ class Task(ABC):
         return np.zeros((batch_size, *self.action_spec.shape))
 
     def check_action(self, action: Any, batch_size: int) -> np.ndarray:
-        """Validate a batch of actions and return it as an array."""
+        """Validate a batch of actions and return it as a new array: ``int64`` indices of a
+        discrete action set, ``float64`` values clipped to the bounds of a continuous one."""
         spec = self.action_spec
         if spec.discrete:
             arr = np.asarray(action).reshape(batch_size)
             if not np.issubdtype(arr.dtype, np.integer):
                 if not np.all(np.equal(np.mod(arr, 1), 0)):
                     raise RobotError(f"{self.task_id}: discrete actions must be integers")
-                arr = arr.astype(np.int64)
             if np.any((arr < 0) | (arr >= spec.n)):
                 raise RobotError(f"{self.task_id}: discrete action outside [0, {spec.n})")
-            return arr
+            return arr.astype(np.int64)
         arr = np.asarray(action, dtype=np.float64).reshape(batch_size, *spec.shape)
         if not np.all(np.isfinite(arr)):
             raise RobotError(f"{self.task_id}: action contains NaN or inf")

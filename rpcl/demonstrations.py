@@ -119,9 +119,8 @@ def record_demonstrations(
         initial_states=states,
         trajectories=result.trajectories,
         actions=result.actions,
-        # Ended by failure or goal; a goal reached on the very last step counts too.
-        terminated=result.failed
-        | (result.lengths < task.time_limit)
-        | (result.success & (not task.survival)),
+        # Ended by failure or goal (a goal reached on the very last step too), not by the
+        # time limit.
+        terminated=~result.truncated,
         metadata=metadata,
     )

@@ -20,6 +20,7 @@ import numpy as np
 
 from robots import EVALUATION_SIZE, Task, states_hash
 from rpcl.files import write_atomic
+from rpcl.rollout import run_batch
 
 
 class Policy(Protocol):
@@ -48,6 +49,7 @@ class EvaluationResult:
     actions: list[np.ndarray] | None = None  # a_0..a_{T-1} per episode
     rewards: list[np.ndarray] | None = None  # environment rewards r_0..r_{T-1} per episode
     reached: np.ndarray | None = None  # the episode ended at its goal
+    truncated: np.ndarray | None = None  # still running when the horizon ran out
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -98,8 +100,9 @@ def rollout(
     task
         The task (with its action variant).
     policy
-        Batched policy; called on all rows every step (rows whose episode ended are frozen
-        and their actions ignored).
+        Batched policy; called on all rows every step, its actions checked
+        (:meth:`Task.check_action`); rows whose episode ended are frozen and their actions
+        ignored (:func:`rpcl.rollout.run_batch`, the one batched episode loop).
     initial_states
         Shape ``(B, task.state_dim)``.
     record, record_actions
@@ -112,69 +115,37 @@ def rollout(
     """
     states = task.check_states(initial_states)
     B = len(states)
-    horizon = task.time_limit if max_steps is None else max_steps
     start = time.perf_counter()
     sim = task.make_simulator(B)
     sim.set_state(states)
     state = sim.get_state()
     policy.reset(task.observe(state), state)
-
-    alive = np.ones(B, dtype=bool)
-    scores, lengths = np.zeros(B), np.zeros(B, dtype=np.int64)
-    failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
-    history = [state] if record else None
-    reward_history: list[np.ndarray] = []
-    act_history: list[np.ndarray] | None = [] if record_actions else None
-    null = task.null_action(B)
-    for t in range(horizon):
-        action = task.check_action(policy.act(task.observe(state), state), B)
-        action = np.where(alive.reshape(-1, *[1] * (action.ndim - 1)), action, null)
-        frozen = state  # rows already ended are held at their final state
-        result = task.step(sim, action)
-        state = sim.get_state()
-        if not alive.all():
-            state[~alive] = frozen[~alive]
-            sim.set_state(state, rows=~alive)
-        scores[alive] += result.score[alive]
-        lengths[alive] += 1
-        failed |= alive & result.failed
-        reached |= alive & result.reached & ~result.failed
-        if record:
-            history.append(state)
-            reward_history.append(np.where(alive, result.reward, 0.0))
-        if record_actions:
-            act_history.append(action)
-        alive &= ~(result.failed | result.reached)
-        if on_step is not None:
-            on_step(t + 1, B - int(alive.sum()))
-        if not alive.any():
-            break
-    scores += task.terminal_score(state, reached)
-    success = reached | (~failed if task.survival else np.zeros(B, dtype=bool))
-    trajectories = actions = rewards = None
-    if record:
-        stacked = np.stack(history, axis=1)  # (B, T+1, state_dim)
-        trajectories = [stacked[i, : lengths[i] + 1].copy() for i in range(B)]
-        paid = np.stack(reward_history, axis=1) if reward_history else np.zeros((B, 0))
-        rewards = [paid[i, : lengths[i]].copy() for i in range(B)]
-    if record_actions:
-        acts = np.stack(act_history, axis=1)
-        actions = [acts[i, : lengths[i]].copy() for i in range(B)]
+    keep = ("states", "rewards") * record + ("actions",) * record_actions
+    batch = run_batch(
+        task,
+        sim,
+        lambda obs, state: task.check_action(policy.act(obs, state), B),
+        horizon=max_steps,
+        keep=keep,
+        on_step=on_step,
+    )
+    survived = ~batch.failed if task.survival else np.zeros(B, dtype=bool)
     return EvaluationResult(
         task=task.task_id,
         policy=policy_name,
         initial_states=states_hash(task.name, states),
-        scores=scores,
-        lengths=lengths,
-        success=success,
-        failed=failed,
-        final_states=state,
+        scores=batch.score,
+        lengths=batch.lengths,
+        success=batch.reached | survived,
+        failed=batch.failed,
+        final_states=batch.final_states,
         higher_is_better=task.higher_is_better,
         wall_time=time.perf_counter() - start,
-        trajectories=trajectories,
-        actions=actions,
-        rewards=rewards,
-        reached=reached,
+        trajectories=batch.cut(batch.states, extra=1) if record else None,
+        actions=batch.cut(batch.actions) if record_actions else None,
+        rewards=batch.cut(batch.rewards) if record else None,
+        reached=batch.reached,
+        truncated=batch.truncated,
     )
 
 

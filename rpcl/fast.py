@@ -346,7 +346,7 @@ class CompiledEpisodes:
             actor, self.args, rng, limit, obs, actions, rewards
         )
         self.rechecked += rechecked
-        score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
+        score += float(task.terminal_score(sim.get_state(), np.array([reached]))[0])
         return {
             "obs": obs[: T + 1].astype(np.float32),
             # as run_episode stacks them: integers of a discrete policy, rows of a Gaussian's

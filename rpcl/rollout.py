@@ -4,7 +4,8 @@
 :func:`run_episode` is the training hot path (one copy, the task's one-copy step), and
 :func:`run_episodes` the same for a batch of copies stepped together (a reward step's K
 roll-outs, Algorithm 1 line 24). :mod:`rpcl.fast` runs :func:`run_episode`'s sampled
-episodes compiled, with the same numbers.
+episodes compiled, with the same numbers. :func:`run_batch` is the one batched episode loop,
+of :func:`run_episodes` and of the evaluation (:func:`rpcl.evaluation.rollout`).
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ def run_episode(
             reached = not failed
             break
         truncated = t == limit - 1
-    score += float(task.terminal_score(sim.get_state(), np.array([not failed]))[0])
+    score += float(task.terminal_score(sim.get_state(), np.array([reached]))[0])
     return Trajectory(
         obs=np.asarray(obs, dtype=np.float32),
         actions=np.asarray(actions),
@@ -98,6 +99,128 @@ def run_episode(
     )
 
 
+@dataclass
+class EpisodeBatch:
+    """``B`` episodes stepped together by :func:`run_batch` (arrays indexed like the rows).
+
+    The per-step arrays hold the horizon actually run, ``T = max(lengths)``; row ``i``'s
+    episode is its first ``lengths[i]`` steps (:meth:`cut`), the rest repeats its frozen end.
+    """
+
+    score: np.ndarray  # (B,) evaluation score: the steps' scores plus Task.terminal_score
+    lengths: np.ndarray  # (B,) control steps of each episode
+    failed: np.ndarray  # (B,) ended in failure
+    reached: np.ndarray  # (B,) ended at its goal (and not in failure on that step)
+    truncated: np.ndarray  # (B,) still running when the horizon ran out
+    final_states: np.ndarray  # (B, state_dim) the state each episode ended in
+    states: np.ndarray | None = None  # (B, T+1, state_dim) s_0..s_T, when kept
+    observations: np.ndarray | None = None  # (B, T+1, obs_dim) observations of s_0..s_T
+    actions: np.ndarray | None = None  # (B, T, ...) a_0..a_{T-1}
+    rewards: np.ndarray | None = None  # (B, T) environment rewards r_0..r_{T-1}
+
+    def cut(self, steps: np.ndarray, extra: int = 0) -> list[np.ndarray]:
+        """Row ``i`` of a per-step array cut to its episode: ``lengths[i] + extra`` entries
+        (``extra = 1`` for states and observations, which include ``s_T``), each a copy (a
+        kept episode does not hold the whole batch's array)."""
+        return [steps[i, : n + extra].copy() for i, n in enumerate(self.lengths)]
+
+
+KEPT = ("states", "observations", "actions", "rewards")  # what run_batch can keep per step
+
+
+def run_batch(
+    task: Task,
+    sim: Any,
+    act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    *,
+    horizon: int | None = None,
+    keep: tuple[str, ...] = (),
+    on_step: Callable[[int, int], None] | None = None,
+) -> EpisodeBatch:
+    """Run ``B`` episodes together, one per copy of ``sim``, from the states it holds.
+
+    The one batched episode loop (of :func:`run_episodes` and
+    :func:`rpcl.evaluation.rollout`). Every control step calls ``act`` once on the whole
+    batch; a copy whose episode has ended (failure or goal) is then fed
+    :meth:`Task.null_action` and held at its final state while the others go on. An
+    episode's score is the sum of its steps' scores plus :meth:`Task.terminal_score` of the
+    state it ended in.
+
+    Parameters
+    ----------
+    task
+        The task (with its action variant).
+    sim
+        A simulator of ``B`` copies, set to the initial states.
+    act
+        ``act(observations (B, obs_dim), states (B, state_dim)) -> actions``; must return
+        valid actions (wrap it in :meth:`Task.check_action` where they may not be).
+    horizon
+        Control steps at most (default ``task.time_limit``).
+    keep
+        Which per-step arrays to keep (of :data:`KEPT`).
+    on_step
+        Called after every control step as ``on_step(steps, ended)``: the steps taken so far
+        and the episodes ended (e.g. :class:`rpcl.progress.Progress`).
+    """
+    if unknown := set(keep) - set(KEPT):
+        raise ValueError(f"run_batch keeps {KEPT}, not {sorted(unknown)}")
+    horizon = task.time_limit if horizon is None else horizon
+    state = sim.get_state()
+    B = len(state)
+    obs = task.observe(state)
+    kept: dict[str, list[np.ndarray]] = {name: [] for name in keep}
+    if "states" in kept:
+        kept["states"].append(state)
+    if "observations" in kept:
+        kept["observations"].append(obs)
+    alive = np.ones(B, dtype=bool)
+    failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
+    lengths, score = np.zeros(B, dtype=np.int64), np.zeros(B)
+    null = task.null_action(B)
+    for t in range(horizon):
+        a = act(obs, state)
+        everyone = alive.all()
+        if not everyone:
+            a = np.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, null)
+        frozen = state
+        result = task.step(sim, a)
+        state = sim.get_state()
+        if not everyone:
+            state[~alive] = frozen[~alive]
+            sim.set_state(state, rows=~alive)
+        obs = task.observe(state)
+        for name, value in (
+            ("states", state),
+            ("observations", obs),
+            ("actions", a),
+            ("rewards", result.reward),
+        ):
+            if name in kept:
+                kept[name].append(value)
+        score[alive] += result.score[alive]
+        lengths[alive] += 1
+        ended = alive & (result.failed | result.reached)
+        failed |= ended & result.failed
+        reached |= ended & ~result.failed
+        alive &= ~ended
+        if on_step is not None:
+            on_step(t + 1, B - int(alive.sum()))
+        if not alive.any():
+            break
+    score += task.terminal_score(state, reached)
+    stacked = {name: np.stack(v, axis=1) if v else np.zeros((B, 0)) for name, v in kept.items()}
+    return EpisodeBatch(
+        score=score,
+        lengths=lengths,
+        failed=failed,
+        reached=reached,
+        truncated=alive,
+        final_states=state,
+        **stacked,
+    )
+
+
 def run_episodes(
     task: Task,
     sim: Any,
@@ -106,11 +229,10 @@ def run_episodes(
 ) -> list[Trajectory]:
     """Roll out ``act`` from every row of ``s0`` together, one episode per copy of ``sim``.
 
-    The batched form of :func:`run_episode`: ``sim`` holds ``B = len(s0)`` copies, ``act``
-    maps a batch of observation rows ``(B, obs_dim)`` to a batch of actions, and each
-    episode's :class:`Trajectory` has the fields and flags :func:`run_episode` gives it from
-    the same initial state. A copy whose episode has ended is held at its final state (as
-    :func:`rpcl.evaluation.rollout` does) while the others go on; its actions are ignored.
+    The batched form of :func:`run_episode` (through :func:`run_batch`): ``sim`` holds
+    ``B = len(s0)`` copies, ``act`` maps a batch of observation rows ``(B, obs_dim)`` to a
+    batch of actions, and each episode's :class:`Trajectory` has the fields and flags
+    :func:`run_episode` gives it from the same initial state.
 
     Parameters
     ----------
@@ -130,52 +252,20 @@ def run_episodes(
     """
     B = len(s0)
     sim.set_state(np.asarray(s0, dtype=np.float64).reshape(B, -1))
-    step, observe, limit = task.step, task.observe, task.time_limit
-    state = sim.get_state()
-    o = observe(state)
-    obs, actions, rewards = [o], [], []
-    alive = np.ones(B, dtype=bool)
-    failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
-    lengths, score = np.zeros(B, dtype=np.int64), np.zeros(B)
-    null = task.null_action(B)
-    for _ in range(limit):
-        a = act(o)
-        everyone = alive.all()
-        if not everyone:
-            a = np.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, null)
-        frozen = state
-        result = step(sim, a)
-        state = sim.get_state()
-        if not everyone:
-            state[~alive] = frozen[~alive]
-            sim.set_state(state, rows=~alive)
-        o = observe(state)
-        obs.append(o)
-        actions.append(a)
-        rewards.append(result.reward)
-        score[alive] += result.score[alive]
-        lengths[alive] += 1
-        ended = alive & (result.failed | result.reached)
-        failed |= ended & result.failed
-        reached |= ended & ~result.failed
-        alive &= ~ended
-        if not alive.any():
-            break
-    # As run_episode: the terminal score of the state each episode ended in, where the
-    # episode did not fail.
-    score += task.terminal_score(state, ~failed)
-    obs_all = np.stack(obs, axis=1).astype(np.float32)  # (B, T+1, obs_dim)
-    act_all = np.stack(actions, axis=1)  # (B, T, ...)
-    rew_all = np.stack(rewards, axis=1).astype(np.float32)
+    batch = run_batch(
+        task, sim, lambda obs, state: act(obs), keep=("observations", "actions", "rewards")
+    )
+    obs = batch.cut(batch.observations.astype(np.float32), extra=1)
+    rewards = batch.cut(batch.rewards.astype(np.float32))
     return [
         Trajectory(
-            obs=obs_all[i, : lengths[i] + 1],
-            actions=act_all[i, : lengths[i]],
-            env_rewards=rew_all[i, : lengths[i]],
-            failed=bool(failed[i]),
-            reached=bool(reached[i]),
-            truncated=bool(alive[i]),  # still running at the time limit
-            score=float(score[i]),
+            obs=o,
+            actions=a,
+            env_rewards=r,
+            failed=bool(batch.failed[i]),
+            reached=bool(batch.reached[i]),
+            truncated=bool(batch.truncated[i]),
+            score=float(batch.score[i]),
         )
-        for i in range(B)
+        for i, (o, a, r) in enumerate(zip(obs, batch.cut(batch.actions), rewards, strict=True))
     ]

@@ -89,7 +89,6 @@ class OnlineDemonstrations:
             traj.score = float(result.scores[i])
             traj.env_rewards = result.rewards[i].astype(np.float32)
             traj.failed, traj.reached = bool(result.failed[i]), bool(result.reached[i])
-            ended = traj.failed or traj.reached
-            traj.truncated = not ended and traj.length >= self.task.time_limit
+            traj.truncated = bool(result.truncated[i])
             out.append(traj)
         return out
