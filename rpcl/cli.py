@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from robots import RobotError, RobotWarning, Task, load_task, robot_classes
+from rpcl.config import hyperparameter_help
 from rpcl.files import write_atomic
 from rpcl.tables import robots_table
 
@@ -493,7 +494,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_record)
 
     p = sub.add_parser(
-        "train", **sub_kw, help="run RPCL (or --method BASELINE) and save a checkpoint"
+        "train",
+        **{**sub_kw, "epilog": f"{hyperparameter_help()}\n\n{EXIT_CODES}"},
+        help="run RPCL (or --method BASELINE) and save a checkpoint",
     )
     p.add_argument("robot", metavar="ROBOT")
     p.add_argument(

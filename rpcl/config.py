@@ -12,17 +12,24 @@ the text as literally as it can be read.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import textwrap
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from robots import RobotError
 from rpcl.schema import (
     SchemaError,
+    attribute_docs,
+    check_value,
     check_values,
+    choices,
     dataclass_types,
+    describe,
     parse_assignments,
     parse_text,
+    written,
 )
 
 
@@ -32,128 +39,169 @@ class ConfigError(RobotError):
 
 @dataclass(frozen=True)
 class RPCLConfig:
-    """All settings of one training run. Every field can be overridden with ``--set``."""
+    """All settings of one training run. Every field can be overridden with ``--set``.
+
+    Each field's docstring (the string below it, as CleanRL's ``Args``) is its help in
+    ``rpcl train --help`` (:func:`hyperparameter_help`); a choice is a ``Literal`` whose
+    values are the ones :mod:`rpcl.schema` accepts.
+    """
 
     # -- Algorithm 1 and eq. 6-8 ----------------------------------------------------------
-    rho: float = 0.99  # ρ: weight of the demonstration margin in eq. 6, in [0, 1)
-    eta: float = 0.99  # η: decay of ρ after every reward step (Algorithm 1, line 32)
-    gamma: float = 0.995  # γ of the policy step and of G in the first term of eq. 6
-    gammas: tuple[float, ...] = (0.9, 0.995)  # Γ of the stereo utility (eq. 3)
-    min_episodes: int = 200  # e: no stop before this episode (line 12)
-    reward_steps: int = 1  # K: φ updates per scheduled reward step (lines 24-31)
-    episodes: int = 5000  # E: maximum learning episodes (line 11)
-    reward_lr: float = 0.1  # ε₁, learning rate of φ
-    policy_lr: float = 0.01  # ε₂, learning rate of θ
-    n_samples: int = 1  # n: inventory trajectories per φ step (line 25)
-    capacity: int = 1000  # N: capacity of the inventory M (line 2)
+    rho: float = 0.99
+    """ρ: weight of the demonstration margin in eq. 6, in [0, 1)."""
+    eta: float = 0.99
+    """η: decay of ρ after every reward step (Algorithm 1, line 32)."""
+    gamma: float = 0.995
+    """γ of the policy step and of G in the first term of eq. 6."""
+    gammas: tuple[float, ...] = (0.9, 0.995)
+    """Γ of the stereo utility (eq. 3)."""
+    min_episodes: int = 200
+    """e: no stop before this episode (line 12)."""
+    reward_steps: int = 1
+    """K: φ updates per scheduled reward step (lines 24-31)."""
+    episodes: int = 5000
+    """E: maximum learning episodes (line 11)."""
+    reward_lr: float = 0.1
+    """ε₁: learning rate of φ."""
+    policy_lr: float = 0.01
+    """ε₂: learning rate of θ."""
+    n_samples: int = 1
+    """n: inventory trajectories per φ step (line 25)."""
+    capacity: int = 1000
+    """N: capacity of the inventory M (line 2)."""
     policy_hidden: tuple[int, ...] = (32,)
+    """Hidden layer sizes of the policy π_θ."""
     reward_hidden: tuple[int, ...] = (32,)
-    reward_input: str = "state"  # "state" (eq. 1) or "state_action" (BipedalWalker, 28 inputs)
+    """Hidden layer sizes of the reward g(·|φ) (empty: a linear reward)."""
+    reward_input: Literal["state", "state_action"] = "state"
+    """g's input: the state (eq. 1), or state and action (BipedalWalker, 28 inputs)."""
 
     # -- what the paper leaves open -------------------------------------------------------
-    # φ optimiser: "sgd" is Algorithm 1 line 30 verbatim (φ ← φ − ε₁ ∇); "adam" rescales it.
-    reward_optimizer: str = "sgd"
-    # θ optimiser: "adam" (A2C practice) or "sgd" (line 18 verbatim: θ ← θ + ε₂ Σ ∇logπ Â).
-    policy_optimizer: str = "adam"
+    reward_optimizer: Literal["sgd", "adam"] = "sgd"
+    """φ's optimiser: "sgd" is Algorithm 1 line 30 verbatim (φ ← φ − ε₁ ∇); "adam"
+    rescales it."""
+    policy_optimizer: Literal["sgd", "adam"] = "adam"
+    """θ's optimiser: "adam" (A2C practice) or "sgd" (line 18 verbatim: θ ← θ + ε₂ Σ ∇logπ
+    Â)."""
     critic_lr: float = 0.01
+    """Learning rate of the critic V̂."""
     critic_hidden: tuple[int, ...] = (32,)
-    # Scale of g: eq. 6 is linear in g and unbounded below, so |g| can drift. "none" (the
-    # text), "tanh" (bounded output in (-1, 1)), "weight_decay" (L2 on φ, see below).
-    reward_scale: str = "tanh"
+    """Hidden layer sizes of the critic V̂."""
+    reward_scale: Literal["none", "tanh", "weight_decay"] = "tanh"
+    """Scale of g: "none" (the text), "tanh" (bounded output in (-1, 1)), "weight_decay" (L2
+    on φ, ``reward_weight_decay``).
+
+    Eq. 6 is linear in g and unbounded below, so |g| can drift."""
     reward_weight_decay: float = 0.0
-    # φ-update designs (each keeps eq. 8's gradient direction, or states how it departs).
-    # The first φ step of the text saturates tanh at once: eq. 6 is linear in g, so its
-    # minimiser under a bound is g = ±1 everywhere, and ε₁ = 0.1 times a gradient that sums
-    # up to H = 1/(1 − max Γ) discounted steps per trajectory moves g's pre-activation by ~20.
-    # (a) "horizon": divide ε₁ by H = 1/(1 − max(Γ ∪ {γ})), the largest total weight
-    #     Σ_j γ^(j−1) eq. 8 can give one trajectory, so a φ step's size no longer grows with
-    #     the task's horizon. A scalar on the whole gradient: eq. 8's direction is kept
-    #     exactly (dividing by each trajectory's own length would re-weight τ⁺ against τ*
-    #     and change the direction). "none": ε₁ as given.
-    reward_step_scale: str = "none"
-    # (b) a trust region: rescale φ's gradient to this L2 norm when it is longer (None:
-    #     off). The direction is kept; only the step length is bounded.
+    """L2 weight decay on φ (with ``reward_scale=weight_decay``)."""
+    reward_step_scale: Literal["none", "horizon"] = "none"
+    """φ step size: "horizon" divides ε₁ by H = 1/(1 − max(Γ ∪ {γ})); "none": ε₁ as given.
+
+    The first φ step of the text saturates tanh at once: eq. 6 is linear in g, so its
+    minimiser under a bound is g = ±1 everywhere, and ε₁ = 0.1 times a gradient that sums up
+    to H discounted steps per trajectory moves g's pre-activation by ~20. H is the largest
+    total weight Σ_j γ^(j−1) eq. 8 can give one trajectory, so with "horizon" a φ step's size
+    no longer grows with the task's horizon. A scalar on the whole gradient: eq. 8's
+    direction is kept exactly (dividing by each trajectory's own length would re-weight τ⁺
+    against τ* and change the direction)."""
     reward_grad_clip: float | None = None
-    # (c) a scale regulariser λ · mean_s g(s)² over the states of the φ step. Eq. 6 alone is
-    #     linear in g and has no finite minimiser; with it, the minimiser of
-    #     Σ_s c_s g(s) + λ/N Σ_s g(s)² is g(s) = −N c_s / (2λ): demonstrated states up,
-    #     the learner's down, in proportion to eq. 8's weights. 0: off (the text).
+    """A trust region: rescale φ's gradient to this L2 norm when it is longer (None: off).
+
+    The direction is kept; only the step length is bounded."""
     reward_l2: float = 0.0
-    # Reward index: "next" scores the transition s_t -> s_{t+1} with g(s_{t+1}), as G sums
-    # g(s_1..s_T); "current" uses g(s_t) as Â_t is written in Section 3.3.
-    reward_index: str = "next"
-    # Inventory: "states" stores the state sequences and recomputes G with the current φ
-    # (eq. 8 needs ∇φ G); "returns" stores G values as the pseudocode says (line 20), whose
-    # gradient with respect to φ is then zero, so eq. 8's first term vanishes.
-    inventory: str = "states"
-    # Episode ends: after termination (failure, or reaching a goal) the value is zero
-    # ("zero") or the terminal state is absorbing and keeps earning its reward
-    # ("absorbing"). With "zero" and a positive reward, ending early is a loss, so any
-    # positive reward acts as a survival bonus (and reaching a goal is avoided).
-    terminal: str = "zero"
-    bootstrap_truncation: bool = True  # time-limit truncation bootstraps V(s_T)
+    """λ of a scale regulariser λ · mean_s g(s)² over the states of the φ step (0: off, the
+    text).
+
+    Eq. 6 alone is linear in g and has no finite minimiser; with it, the minimiser of
+    Σ_s c_s g(s) + λ/N Σ_s g(s)² is g(s) = −N c_s / (2λ): demonstrated states up, the
+    learner's down, in proportion to eq. 8's weights."""
+    reward_index: Literal["next", "current"] = "next"
+    """Reward index: "next" scores the transition s_t -> s_{t+1} with g(s_{t+1}), as G sums
+    g(s_1..s_T); "current" uses g(s_t) as Â_t is written in Section 3.3."""
+    inventory: Literal["states", "returns"] = "states"
+    """Inventory: "states" stores the state sequences and recomputes G with the current φ
+    (eq. 8 needs ∇φ G); "returns" stores G values as the pseudocode says (line 20).
+
+    With "returns" the gradient of G with respect to φ is zero, so eq. 8's first term
+    vanishes."""
+    terminal: Literal["zero", "absorbing"] = "zero"
+    """Episode ends: after termination (failure, or reaching a goal) the value is zero
+    ("zero") or the terminal state is absorbing and keeps earning its reward ("absorbing").
+
+    With "zero" and a positive reward, ending early is a loss, so any positive reward acts
+    as a survival bonus (and reaching a goal is avoided)."""
+    bootstrap_truncation: bool = True
+    """Time-limit truncation bootstraps V(s_T)."""
     advantage_norm: bool = True
-    # Network inputs: "task" centres and scales each observation feature by the task's
-    # stated bounds (MountainCar's velocity is ~0.07 against a position range of 1.8);
-    # "none" feeds raw observations, as the paper is silent.
-    input_scaling: str = "task"
+    """Normalise each trajectory's advantages Â."""
+    input_scaling: Literal["task", "none"] = "task"
+    """Network inputs: "task" centres and scales each observation feature by the task's
+    stated bounds (MountainCar's velocity is ~0.07 against a position range of 1.8); "none"
+    feeds raw observations, as the paper is silent."""
     entropy_coef: float = 0.01
-    # Initial log standard deviation of a continuous policy's Gaussian (the bias of its
-    # log-std outputs; None: the network's own initialisation, ≈ 0, i.e. std ≈ 1). White
-    # noise of std 1 reaches MountainCarContinuous' goal from 0.5 % of its start states
-    # within 1000 steps, std 3 (≈ bang-bang after clipping) from 10 %: with the −0.1 a²
-    # action cost the policy's spread collapses before the goal is ever seen. Measured
-    # (AC with the env reward, seed 0, E = 1000, greedy policy on 200 validation states):
-    # defaults 0 % success (16 goal episodes in training, none after episode 85);
-    # init_log_std=1 advantage_norm=false policy_lr=0.001: 47 % success, 647 steps (the
-    # sampling policy reached the goal in 375 of its first 881 episodes). Per-trajectory
-    # advantage normalisation gives a goal-less episode as large an update as a goal one,
-    # and Adam at ε₂ = 0.01 forgets the few goal episodes; which of the three matters most
-    # is not isolated yet.
+    """Weight of the policy's entropy bonus."""
     init_log_std: float | None = None
-    policy_loss: str = "mean"  # "mean" over steps, or "sum" (line 18's Σ)
-    # How much one episode teaches θ and V̂. Algorithm 1 takes one actor and one critic step
-    # per episode (lines 17-18), so E episodes are E gradient steps: on the drone (E = 279)
-    # that is too few for the actor to learn a landing from the env reward (docs/protocol.md,
-    # "The actor-critic's step per episode"). policy_epochs > 1 takes that many passes over
-    # the episode's steps; with ppo_clip set, passes after the first follow PPO's clipped
-    # ratio (Schulman et al. 2017) so reuse stays near the policy that collected the data
-    # (None: every pass the plain policy gradient of line 18). critic_epochs: passes of the
-    # critic's regression to the returns. policy_minibatches splits each pass of both into
-    # that many random minibatches (torch's generator). gae_lambda: Â_t by GAE(λ)
-    # (Schulman et al. 2016) and V̂ regressed to the λ-returns; 1 is Section 3.3's
-    # Monte-Carlo return minus V̂. The defaults (1, None, 1, 1, 1.0) are Algorithm 1's step.
+    """Initial log standard deviation of a continuous policy's Gaussian (the bias of its
+    log-std outputs; None: the network's own initialisation, ≈ 0, i.e. std ≈ 1).
+
+    Why: with std 1 the exploration of MountainCarContinuous rarely reaches its goal
+    (docs/protocol.md, "A continuous policy's initial exploration")."""
+    policy_loss: Literal["mean", "sum"] = "mean"
+    """The policy loss over an episode's steps: "mean", or "sum" (line 18's Σ)."""
     policy_epochs: int = 1
+    """Passes over an episode's steps for θ (1: Algorithm 1's one actor step, line 18).
+
+    Algorithm 1 takes one actor and one critic step per episode (lines 17-18), so E
+    episodes are E gradient steps: on the drone (E = 279) that is too few for the actor to
+    learn a landing from the env reward (docs/protocol.md, "The actor-critic's step per
+    episode")."""
     ppo_clip: float | None = None
+    """PPO's clip ε for the passes after the first (Schulman et al. 2017), so reuse stays
+    near the policy that collected the data (None: every pass the plain policy gradient of
+    line 18)."""
     critic_epochs: int = 1
+    """Passes of the critic's regression to the returns."""
     policy_minibatches: int = 1
+    """Random minibatches (torch's generator) per pass of the actor and the critic."""
     gae_lambda: float = 1.0
-    # The stop condition after episode e (line 12), never the env reward: "none" runs to E;
-    # "utility" stops once the learner's stereo utility has matched the demonstrations',
-    # D = U(τ⁺) − U(τ*) ≥ 0 under the φ the policy was trained on (read before each φ step,
-    # line 29), for ``stop_patience`` consecutive φ steps.
-    stop: str = "none"
+    """λ of GAE (Schulman et al. 2016) for Â_t, V̂ regressed to the λ-returns (1: Section
+    3.3's Monte-Carlo return minus V̂)."""
+    stop: Literal["none", "utility"] = "none"
+    """The stop condition after episode e (line 12), never the env reward: "none" runs to E;
+    "utility" stops once D = U(τ⁺) − U(τ*) ≥ 0 for ``stop_patience`` consecutive φ steps.
+
+    D is read under the φ the policy was trained on (before each φ step, line 29): the
+    learner's stereo utility has matched the demonstrations'."""
     stop_patience: int = 3
-    plus_rollout: str = "sample"  # θ⁺ roll-out (line 27): "sample" from π or "greedy"
-    # Controls (docs/protocol.md): "learned" (RPCL), "constant" (+1 per step, never updated),
-    # "frozen" (random reward net, never updated), "env" (AC with the env reward).
-    reward_source: str = "learned"
-    demo_epsilon: float = 0.0  # probability a demonstrator's action is replaced at random
-    # How a reward step with K > 1 runs its K θ⁺ roll-outs and K demonstrations (lines
-    # 24-28): "batched" steps them together (one K-copy simulator, one demonstrator batch),
-    # then takes the K φ steps in order; "sequential" runs each roll-out and demonstration
-    # just before its φ step, as the pseudocode is written. Both take the same inventory
-    # samples and s0 draws; a sampled θ⁺ roll-out (and a noisy demonstrator, demo_epsilon
-    # > 0) draws other, equally distributed noise in a batch, and a batch of MuJoCo copies
-    # with contacts agrees with one copy to rounding. With K = 1 both are the same code.
-    reward_rollouts: str = "batched"
-    # The policy learner (Algorithm 1, lines 15-18; rpcl.policy_learner): "ac" is Algorithm
-    # 1's actor-critic (the settings above); "ppo", "sac" (continuous actions) and "dqn"
-    # (discrete actions) are stable-baselines3's, on the same reward source, collecting from
-    # the task's batched vector environment (rpcl.vec_env). ``sb3`` holds their keyword
-    # arguments (``--set sb3.n_steps=1024``), checked against the algorithm's constructor.
-    policy_learner: str = "ac"
+    """Consecutive φ steps with D ≥ 0 before ``stop=utility`` stops."""
+    plus_rollout: Literal["sample", "greedy"] = "sample"
+    """θ⁺ roll-out (line 27): "sample" from π or "greedy"."""
+    reward_source: Literal["learned", "constant", "frozen", "env"] = "learned"
+    """The rewards the policy learns from: "learned" (RPCL), or a control (docs/protocol.md):
+    "constant" (+1 per step, never updated), "frozen" (random reward net, never updated),
+    "env" (AC with the env reward)."""
+    demo_epsilon: float = 0.0
+    """Probability a demonstrator's action is replaced at random."""
+    reward_rollouts: Literal["batched", "sequential"] = "batched"
+    """How a reward step with K > 1 runs its K θ⁺ roll-outs and K demonstrations (lines
+    24-28): "batched" steps them together, then takes the K φ steps in order; "sequential"
+    runs each just before its φ step, as the pseudocode is written.
+
+    "batched" uses one K-copy simulator and one demonstrator batch. Both take the same
+    inventory samples and s0 draws; a sampled θ⁺ roll-out (and a noisy demonstrator,
+    demo_epsilon > 0) draws other, equally distributed noise in a batch, and a batch of
+    MuJoCo copies with contacts agrees with one copy to rounding. With K = 1 both are the
+    same code."""
+    policy_learner: Literal["ac", "ppo", "sac", "dqn"] = "ac"
+    """The policy learner (Algorithm 1, lines 15-18; rpcl.policy_learner): "ac" is Algorithm
+    1's actor-critic; "ppo", "sac" (continuous actions) and "dqn" (discrete actions) are
+    stable-baselines3's.
+
+    SB3's learners use the same reward source and collect from the task's batched vector
+    environment (rpcl.vec_env)."""
     sb3: dict[str, Any] = field(default_factory=dict, hash=False)  # a dict: not hashable
+    """Keyword arguments of the stable-baselines3 learner (``--set sb3.n_steps=1024``),
+    checked against the algorithm's constructor."""
 
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -167,25 +215,6 @@ class RPCLConfig:
         d = dataclasses.asdict(self)
         d.pop("extra")
         return d
-
-
-_CHOICES = {
-    "reward_input": ("state", "state_action"),
-    "reward_optimizer": ("sgd", "adam"),
-    "policy_optimizer": ("sgd", "adam"),
-    "reward_scale": ("none", "tanh", "weight_decay"),
-    "reward_step_scale": ("none", "horizon"),
-    "reward_index": ("next", "current"),
-    "inventory": ("states", "returns"),
-    "terminal": ("zero", "absorbing"),
-    "policy_loss": ("mean", "sum"),
-    "stop": ("none", "utility"),
-    "plus_rollout": ("sample", "greedy"),
-    "reward_source": ("learned", "constant", "frozen", "env"),
-    "input_scaling": ("task", "none"),
-    "reward_rollouts": ("batched", "sequential"),
-    "policy_learner": ("ac", "ppo", "sac", "dqn"),
-}
 
 
 # The documented maxima of every integer setting (README, "The command line"): a value
@@ -301,9 +330,17 @@ def validate(c: RPCLConfig) -> None:
             bad(name, "layer sizes must be positive")
     if c.reward_step_scale == "horizon" and max(*c.gammas, c.gamma) >= 1.0:
         bad("reward_step_scale", "the horizon H = 1/(1 − max(Γ ∪ {γ})) needs every discount < 1")
-    for name, allowed in _CHOICES.items():
-        if getattr(c, name) not in allowed:
-            bad(name, f"choose one of {list(allowed)}")
+    for name, annotation in _choice_types().items():  # the Literal fields' values
+        try:
+            check_value(getattr(c, name), annotation)
+        except SchemaError as exc:
+            bad(name, str(exc))
+
+
+@functools.cache
+def _choice_types() -> dict[str, Any]:
+    """``{field: Literal[...]}`` of the choices among :class:`RPCLConfig`'s fields."""
+    return {k: t for k, t in config_types().items() if choices(t) is not None}
 
 
 def _short(text: str, width: int = 60) -> str:
@@ -375,6 +412,25 @@ def config_types(switches: bool = False) -> dict[str, Any]:
     if switches:
         out[PAPER_LITERAL_KEY] = bool
     return out
+
+
+def hyperparameter_help(width: int = 88) -> str:
+    """The hyper-parameters as ``rpcl train --help`` lists them, from :class:`RPCLConfig`
+    alone: each field's default, its type or choices (:func:`rpcl.schema.describe`) and the
+    first paragraph of its docstring (:func:`rpcl.schema.attribute_docs`)."""
+    docs, default = attribute_docs(RPCLConfig), RPCLConfig()
+    literal = ", ".join(f"{k}={written(v)}" for k, v in PAPER_LITERAL.items())
+    entries = [
+        (f"{name}={written(getattr(default, name))}", annotation, docs.get(name, ""))
+        for name, annotation in config_types().items()
+    ]
+    entries.append((f"{PAPER_LITERAL_KEY}=false", bool, f"true sets {literal}."))
+    lines = ["hyper-parameters (--set NAME=VALUE; the paper's per-robot defaults differ):"]
+    for head, annotation, doc in entries:
+        lines.append(f"  {head}  ({describe(annotation)})")
+        summary = " ".join(doc.split("\n\n")[0].split())  # the first paragraph
+        lines += textwrap.wrap(summary, width, initial_indent=" " * 6, subsequent_indent=" " * 6)
+    return "\n".join(lines)
 
 
 def expand_switches(values: dict[str, Any]) -> dict[str, Any]:

@@ -16,12 +16,16 @@ The ``--set`` grammar, one for all of them::
 is a string a bare word is the same string (``stop=utility`` = ``stop="utility"``), and where
 it is a tuple a bare comma-separated list is the same list (``gammas=0.9,0.995`` =
 ``gammas=[0.9, 0.995]``); where it is optional, ``null``, ``none``, ``off`` or nothing is
-None (``reward_grad_clip=off``).
+None (``reward_grad_clip=off``). A choice is a ``Literal[...]`` field: one of its values
+(``stop=utility``), as its values' type is written. :func:`written` is the inverse.
+
+The help of a dataclass's fields is their attribute docstrings (:func:`attribute_docs`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import types
@@ -36,14 +40,17 @@ from robots import RobotError
 __all__ = [
     "MAX_DEPTH",
     "SchemaError",
+    "attribute_docs",
     "check_value",
     "check_values",
+    "choices",
     "dataclass_types",
     "describe",
     "nesting_depth",
     "parse_assignments",
     "parse_text",
     "signature_types",
+    "written",
 ]
 
 
@@ -51,8 +58,23 @@ class SchemaError(RobotError):
     """A value of the wrong type, or an unknown key. The message says which and why."""
 
 
+def choices(annotation: Any) -> tuple[Any, ...] | None:
+    """The values a ``Literal[...]`` annotation allows, or None for any other type."""
+    if typing.get_origin(annotation) is typing.Literal:
+        return typing.get_args(annotation)
+    return None
+
+
+def _choose(allowed: tuple[Any, ...]) -> str:
+    """The one message of a value outside a choice."""
+    return f"choose one of {list(allowed)}"
+
+
 def describe(annotation: Any) -> str:
-    """A type as a user reads it: ``an integer``, ``a list of numbers``, ``true or false``."""
+    """A type as a user reads it: ``an integer``, ``a list of numbers``, ``true or false``,
+    ``one of ['none', 'utility']``."""
+    if (allowed := choices(annotation)) is not None:
+        return f"one of {list(allowed)}"
     if annotation is Any:
         return "any value"
     if annotation is bool:
@@ -87,8 +109,9 @@ def check_value(value: Any, annotation: Any) -> Any:
     value
         A JSON / TOML value (or a Python value of the same kinds).
     annotation
-        A type: ``bool``, ``int``, ``float``, ``str``, ``tuple[T, ...]``, ``list[T]``,
-        ``dict[str, T]``, ``X | None``, ``Any``, or a class (then ``isinstance``).
+        A type: ``bool``, ``int``, ``float``, ``str``, ``Literal[...]``, ``tuple[T, ...]``,
+        ``list[T]``, ``dict[str, T]``, ``X | None``, ``Any``, or a class (then
+        ``isinstance``).
 
     Returns
     -------
@@ -104,6 +127,10 @@ def check_value(value: Any, annotation: Any) -> Any:
     want = describe(annotation)
     if annotation is Any:
         return value
+    if (allowed := choices(annotation)) is not None:
+        if isinstance(value, str | int | float) and not _is_bool(value) and value in allowed:
+            return value
+        raise SchemaError(_choose(allowed))
     if annotation is bool:
         if _is_bool(value):
             return bool(value)
@@ -230,10 +257,60 @@ _NONE_WORDS = ("", "null", "none", "off")  # an optional setting switched off
 
 
 def _flat(annotation: Any) -> set[Any]:
-    """The alternatives of a union (the annotation itself otherwise), by origin."""
+    """The alternatives of a union (the annotation itself otherwise), by origin; a choice
+    by the types of its values (a choice of strings is written as a string)."""
     if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        return {typing.get_origin(a) or a for a in typing.get_args(annotation)}
-    return {typing.get_origin(annotation) or annotation}
+        alternatives = typing.get_args(annotation)
+    else:
+        alternatives = (annotation,)
+    out = set()
+    for a in alternatives:
+        allowed = choices(a)
+        out.update(
+            {type(v) for v in allowed} if allowed is not None else {typing.get_origin(a) or a}
+        )
+    return out
+
+
+def written(value: Any) -> str:
+    """``value`` as ``--set`` writes it (:func:`parse_text` reads it back): a bare string,
+    ``true``/``false``, ``none``, a number; a list or a table as JSON."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, tuple | list | dict):
+        return json.dumps(list(value) if isinstance(value, tuple) else value, separators=(",", ":"))
+    return str(value)
+
+
+def attribute_docs(cls: type) -> dict[str, str]:
+    """``{field name: docstring}`` of a class's attribute docstrings: the string literal
+    written below a field's annotated assignment (as CleanRL's ``Args`` documents its
+    fields), read from the source; a field without one is left out, and a class whose
+    source is not installed has none."""
+    import ast
+    import inspect
+    import textwrap
+
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    except (OSError, TypeError):
+        return {}
+    body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+    out = {}
+    for stmt, after in itertools.pairwise(body):
+        if (
+            isinstance(stmt, ast.AnnAssign)
+            and isinstance(stmt.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            out[stmt.target.id] = inspect.cleandoc(after.value.value)
+    return out
 
 
 def _bare(raw: str, kinds: set[Any]) -> Any:

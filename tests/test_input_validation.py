@@ -7,6 +7,7 @@ import json
 import time
 from datetime import timedelta
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -261,7 +262,8 @@ def test_fuzz_set_grammar(items):
 
 @_FUZZ
 @given(st.text(max_size=20), st.sampled_from([int, float, bool, str, tuple[int, ...],
-                                              tuple[float, ...] | None]))  # fmt: skip
+                                              tuple[float, ...] | None,
+                                              Literal["none", "utility"]]))  # fmt: skip
 def test_fuzz_parse_text(text, annotation):
     try:
         parse_text(text, annotation)
@@ -311,6 +313,80 @@ def test_fuzz_suite_text(start, length, insert):
         pass
 
 
+# -- choices: Literal fields, one definition for the schema, --help and the errors ---------
+CHOICE = "choose one of ['none', 'utility']"
+
+
+def test_a_choice_is_its_literal_field_in_every_path():
+    """The allowed values come from RPCLConfig's annotation: the schema's check (suite files,
+    stored configurations), make_config and RPCLConfig itself give the same one line."""
+    from rpcl.config import RPCLConfig, config_types
+    from rpcl.schema import check_values, choices, describe
+
+    assert choices(config_types()["stop"]) == ("none", "utility")
+    assert describe(config_types()["stop"]) == "one of ['none', 'utility']"
+    for make in (
+        lambda: check_values({"stop": "x"}, config_types(), "hyper-parameter"),
+        lambda: make_config({"stop": "x"}),
+        lambda: RPCLConfig(stop="x"),
+        lambda: RPCLConfig(stop=1),
+    ):
+        with pytest.raises(RobotError) as err:  # SchemaError, or ConfigError from RPCLConfig
+            make()
+        text = str(err.value)
+        assert text.startswith("hyper-parameter stop=") and text.endswith(CHOICE), text
+        assert "\n" not in text
+    with pytest.raises(SuiteError, match=r"stop = \"x\": choose one of \['none', 'utility'\]"):
+        expand(
+            parse_suite(GOOD.replace("episodes = 3", 'episodes = 3\noverrides = { stop = "x" }'))
+        )
+
+
+def test_every_field_has_a_docstring_and_its_default_reads_back():
+    from rpcl.config import RPCLConfig, config_types
+    from rpcl.schema import attribute_docs, choices, written
+
+    docs, default = attribute_docs(RPCLConfig), RPCLConfig()
+    assert set(docs) == set(config_types()), set(config_types()) ^ set(docs)
+    for name, annotation in config_types().items():
+        value = getattr(default, name)
+        assert parse_text(written(value), annotation) == value, name
+        if (allowed := choices(annotation)) is not None:
+            assert value in allowed, name
+
+
+def test_train_help_lists_every_hyper_parameter_from_its_field(run_cli):
+    from rpcl.config import RPCLConfig, config_types
+    from rpcl.schema import attribute_docs
+
+    rc, out, _ = run_cli("train", "--help")
+    assert rc == 0
+    flat = " ".join(out.split())
+    for name in config_types():
+        assert f"\n  {name}=" in out, name
+    assert "stop=none (one of ['none', 'utility'])" in flat
+    assert "policy_learner=ac (one of ['ac', 'ppo', 'sac', 'dqn'])" in flat
+    assert "gammas=[0.9,0.995] (a list of finite numbers)" in flat
+    first = " ".join(attribute_docs(RPCLConfig)["reward_rollouts"].split("\n\n")[0].split())
+    assert first in flat
+    assert "paper_literal=false (true or false) true sets reward_optimizer=sgd" in flat
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("stop=x", "--set stop=x: " + CHOICE),
+        ("stop=1", "--set stop=1: " + CHOICE),  # a bare number for a choice of strings
+        ("reward_scale=[1]", "--set reward_scale=[1]: choose one of ['none', 'tanh', 'weight"),
+    ],
+)
+def test_set_refuses_a_value_outside_a_choice(run_cli, tmp_path, item, message):
+    rc, _, err = run_cli("train", "cartpole", "--demonstrator", "lqr", "--set", item,
+                         "--out", tmp_path / "o")  # fmt: skip
+    assert rc == 2 and message in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("command", [[], ["eval"], ["train"], ["bench"], ["record"]])
 def test_help_states_the_exit_codes(run_cli, command):
     rc, out, _ = run_cli(*command, "--help")
@@ -356,7 +432,8 @@ _VALUES = st.recursive(
     max_leaves=8,
 )  # fmt: skip
 _TYPES = [int, float, bool, str, tuple[int, ...], tuple[float, float], list[str],
-          dict[str, float], float | None, tuple[float, ...] | None]  # fmt: skip
+          dict[str, float], float | None, tuple[float, ...] | None, Literal["a", "b"],
+          Literal["x"] | None]  # fmt: skip
 
 
 @_FUZZ
