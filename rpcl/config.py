@@ -12,7 +12,6 @@ the text as literally as it can be read.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import textwrap
 from dataclasses import dataclass, field
@@ -22,9 +21,8 @@ from robots import RobotError
 from rpcl.schema import (
     SchemaError,
     attribute_docs,
-    check_value,
+    bad_choice,
     check_values,
-    choices,
     dataclass_types,
     describe,
     parse_assignments,
@@ -330,17 +328,8 @@ def validate(c: RPCLConfig) -> None:
             bad(name, "layer sizes must be positive")
     if c.reward_step_scale == "horizon" and max(*c.gammas, c.gamma) >= 1.0:
         bad("reward_step_scale", "the horizon H = 1/(1 − max(Γ ∪ {γ})) needs every discount < 1")
-    for name, annotation in _choice_types().items():  # the Literal fields' values
-        try:
-            check_value(getattr(c, name), annotation)
-        except SchemaError as exc:
-            bad(name, str(exc))
-
-
-@functools.cache
-def _choice_types() -> dict[str, Any]:
-    """``{field: Literal[...]}`` of the choices among :class:`RPCLConfig`'s fields."""
-    return {k: t for k, t in config_types().items() if choices(t) is not None}
+    if (choice := bad_choice(c)) is not None:  # a Literal field's value (rpcl.schema)
+        bad(*choice)
 
 
 def _short(text: str, width: int = 60) -> str:

@@ -25,6 +25,7 @@ The help of a dataclass's fields is their attribute docstrings (:func:`attribute
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -41,6 +42,7 @@ __all__ = [
     "MAX_DEPTH",
     "SchemaError",
     "attribute_docs",
+    "bad_choice",
     "check_value",
     "check_values",
     "choices",
@@ -210,6 +212,22 @@ def dataclass_types(cls: type, exclude: Iterable[str] = ()) -> dict[str, Any]:
     hints = typing.get_type_hints(cls)
     skip = set(exclude)
     return {f.name: hints.get(f.name, Any) for f in dataclasses.fields(cls) if f.name not in skip}
+
+
+@functools.cache
+def _choice_fields(cls: type) -> dict[str, Any]:
+    return {k: t for k, t in dataclass_types(cls).items() if choices(t) is not None}
+
+
+def bad_choice(instance: Any) -> tuple[str, str] | None:
+    """The first ``Literal[...]`` field of a dataclass instance holding another value, as
+    ``(field name, why)``; None when every choice is one of its values."""
+    for name, annotation in _choice_fields(type(instance)).items():
+        try:
+            check_value(getattr(instance, name), annotation)
+        except SchemaError as exc:
+            return name, str(exc)
+    return None
 
 
 def signature_types(fn: Callable[..., Any], exclude: Iterable[str] = ()) -> dict[str, Any]:

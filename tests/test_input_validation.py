@@ -342,6 +342,27 @@ def test_a_choice_is_its_literal_field_in_every_path():
         )
 
 
+@pytest.mark.parametrize(
+    ("method", "name", "allowed"),
+    [
+        ("bc", "continuous_loss", ["nll", "mse"]),
+        ("gail", "gail_reward", ["positive", "negative", "logit"]),
+        ("max-margin", "select", ["closest", "last"]),
+        ("maxent", "maxent_policy", ["greedy", "soft"]),
+    ],
+)
+def test_a_baseline_choice_is_its_literal_field(method, name, allowed):
+    from rpcl.baselines import parse_overrides as method_overrides
+    from rpcl.baselines import settings_class
+
+    with pytest.raises(ConfigError) as err:
+        method_overrides(method, [f"{name}=x"])
+    assert str(err.value) == f"--set {name}=x: choose one of {allowed}"
+    with pytest.raises(ConfigError) as err:
+        settings_class(method)(**{name: "x"})
+    assert str(err.value) == f"hyper-parameter {name}='x': choose one of {allowed}"
+
+
 def test_every_field_has_a_docstring_and_its_default_reads_back():
     from rpcl.config import RPCLConfig, config_types
     from rpcl.schema import attribute_docs, choices, written

@@ -39,7 +39,7 @@ from rpcl.config import parse_overrides as parse_config_overrides
 from rpcl.demonstration_files import DemonstrationSet, load_demonstrations
 from rpcl.demonstrations import record_demonstrations, training_initial_states
 from rpcl.evaluation import Policy
-from rpcl.schema import SchemaError, check_values, dataclass_types
+from rpcl.schema import SchemaError, bad_choice, check_values, dataclass_types
 
 __all__ = [
     "BASELINES",
@@ -97,13 +97,11 @@ class BaselineConfig:
                 self.bad(f.name, why)
         if self.demo_episodes < 1:
             self.bad("demo_episodes", "need at least one demonstration episode")
+        if (choice := bad_choice(self)) is not None:  # a Literal field's value
+            self.bad(*choice)
 
     def bad(self, name: str, why: str) -> None:
         raise ConfigError(f"hyper-parameter {name}={getattr(self, name)!r}: {why}")
-
-    def check_choice(self, name: str, allowed: tuple[str, ...]) -> None:
-        if getattr(self, name) not in allowed:
-            self.bad(name, f"choose one of {list(allowed)}")
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

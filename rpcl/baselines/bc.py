@@ -22,7 +22,7 @@ The training loop: E (``config.episodes``, ``--episodes``) epochs of shuffled mi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -57,7 +57,7 @@ class BCConfig(BaselineConfig):
 
     bc_lr: float = 1e-3
     batch_size: int = 256
-    continuous_loss: str = "nll"
+    continuous_loss: Literal["nll", "mse"] = "nll"
     normalize: bool = True
 
     def validate(self) -> None:
@@ -66,7 +66,6 @@ class BCConfig(BaselineConfig):
             self.bad("bc_lr", "learning rates must be positive")
         if self.batch_size < 1:
             self.bad("batch_size", "must be >= 1")
-        self.check_choice("continuous_loss", ("nll", "mse"))
 
 
 class BehaviourCloning(TrainingLoop):

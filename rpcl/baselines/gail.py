@@ -30,7 +30,7 @@ standardised with the demonstrations' mean and standard deviation.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -66,17 +66,15 @@ class GAILConfig(BaselineConfig):
         ``"positive"``: −log(1 − D); ``"negative"``: log D; ``"logit"``: log D − log(1 − D).
     """
 
-    disc_input: str = "state_action"
+    disc_input: Literal["state_action", "state"] = "state_action"
     disc_hidden: tuple[int, ...] = (64, 64)
     disc_lr: float = 1e-3
     disc_steps: int = 1
     disc_batch: int = 256
-    gail_reward: str = "positive"
+    gail_reward: Literal["positive", "negative", "logit"] = "positive"
 
     def validate(self) -> None:
         super().validate()
-        self.check_choice("disc_input", ("state_action", "state"))
-        self.check_choice("gail_reward", ("positive", "negative", "logit"))
         if any(int(h) < 1 for h in self.disc_hidden):
             self.bad("disc_hidden", "layer sizes must be positive")
         if not self.disc_lr > 0:

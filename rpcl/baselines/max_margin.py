@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -80,16 +80,14 @@ class MaxMarginConfig(BaselineConfig):
         The policy kept: ``"closest"`` μ^(i) to μ_E, or the ``"last"``.
     """
 
-    features: str = "rbf"
+    features: Literal["rbf", "quadratic", "linear"] = "rbf"
     iteration_episodes: int = 50
     mu_episodes: int = 10
     margin_epsilon: float = 0.0
-    select: str = "closest"
+    select: Literal["closest", "last"] = "closest"
 
     def validate(self) -> None:
         super().validate()
-        self.check_choice("features", ("rbf", "quadratic", "linear"))
-        self.check_choice("select", ("closest", "last"))
         for name in ("iteration_episodes", "mu_episodes"):
             if getattr(self, name) < 1:
                 self.bad(name, "must be >= 1")

@@ -38,7 +38,7 @@ Q_0; :func:`rpcl.checkpoint.load_policy` rebuilds :class:`TabularPolicy` from it
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -79,7 +79,7 @@ class MaxEntConfig(BaselineConfig):
     horizon: int = 300
     maxent_lr: float = 0.05
     maxent_l2: float = 0.1
-    maxent_policy: str = "greedy"
+    maxent_policy: Literal["greedy", "soft"] = "greedy"
 
     def validate(self) -> None:
         super().validate()
@@ -92,7 +92,6 @@ class MaxEntConfig(BaselineConfig):
             self.bad("maxent_l2", "must be >= 0")
         if not self.maxent_lr > 0:
             self.bad("maxent_lr", "learning rates must be positive")
-        self.check_choice("maxent_policy", ("greedy", "soft"))
 
 
 class Grid:
