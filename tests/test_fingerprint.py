@@ -1,22 +1,12 @@
-"""Training fingerprints: the same seed gives the same numbers before and after the fast paths.
+"""Training fingerprints: the same seed gives the same numbers, to the last bit.
 
-The fast training paths rewrote the hot path (the drone's inner loop, the walker's wrapper, the
-MountainCar simulator, the one-row policy forward, the demonstrators' roll-outs). Each case
-below trains a few short episodes of RPCL on one robot and hashes everything the run learned
-and saw: the policy, critic and reward parameters, the margins D, the environment steps and
-the inventory's trajectories. The expected hashes were recorded on the code *before* those
-changes (main at 82931d6), so a fast path that changes any number, even in the last bit,
-fails here (each was checked by running this very function on that code). All cases were re-
-recorded once when the φ step's margin D came to be read before the step (Algorithm 1, line
-29; the learned parameters unchanged, only the logged D). One deliberate exception: the two
-crazyflie cases were recorded again after the drone's inner loop was written out with sums
-in a fixed order instead of matmul and einsum (whose order of additions depends on the BLAS
-kernel the CPU picks), the one change of numbers of this work;
-``tests/robots/test_crazyflie_fast.py`` checks that it is the same control law to rounding (1e-12),
-and the compiled one-copy kernel then had to match the re-recorded fingerprints exactly.
-
+Each case trains a few short episodes of RPCL on one robot and hashes everything the run
+learned and saw: the policy, critic and reward parameters, the margins D, the environment
+steps and demonstrations used, and the inventory's trajectories (observations, actions,
+end flags, scores). The test compares each hash with the one recorded on this kind of CPU.
 Episodes are cut to ``time_limit`` control steps (set on the task instance) to keep the
-test short; the code paths are those of full-length training.
+test short; the code paths are those of full-length training. When and why each hash was
+recorded: docs/protocol.md, "Determinism: the training fingerprints".
 """
 
 from __future__ import annotations
@@ -92,8 +82,7 @@ def cpu_kind() -> str:
 # The hashes per kind of CPU they were recorded on; on another kind the test is skipped, not
 # failed: record there (python -m tests.test_fingerprint, from the repository root; run as a
 # file, tests/ would come first on sys.path and its folder tests/robots would stand in for
-# robots) on unchanged code, add them here, then compare. The AMD set was recorded on main at
-# 9bb548c, the Intel set as the module docstring says.
+# robots) on unchanged code, add them here, then compare.
 EXPECTED_BY_CPU: dict[str, dict[str, str]] = {
     "Intel(R) Xeon(R) Processor [avx avx2 avx512bw avx512dq avx512f avx512vl fma]": {
         "cartpole": "c647eae26d10cd50",
@@ -113,7 +102,7 @@ EXPECTED_BY_CPU: dict[str, dict[str, str]] = {
         "mountaincar-continuous": "e15e22d99aca6fd1",
         "walker": "22f202f6703f6139",
     },
-    "AMD EPYC [avx avx2 fma]": {  # recorded on main at 1b8f3da
+    "AMD EPYC [avx avx2 fma]": {
         "cartpole": "fc6cb671d22b2e2b",
         "cartpole-continuous": "2fe5de5cbe4166e8",
         "crazyflie": "b10bfe1050bd1884",

@@ -3,9 +3,8 @@
 One rule for ``rpcl bench``, ``rpcl bench check`` and the report: a store whose records do
 not have their shapes (a column of the wrong type, JSON that does not decode or decodes to
 the wrong shape, a ``meta`` row that is not what the runner writes) is refused by all of
-them in the same one line, before anything is written to it. ``rpcl bench`` used to open the
-store for writing first and meet the damage later, so a store it then refused had already
-been changed (a session row added, a cell re-run under a seed stored as text).
+them in the same one line, before anything is written to it, so a refused store is left as
+it was (no session row added, no cell re-run under a seed stored as text).
 
 Each table's columns are listed with what they hold; a column a store does not have (an
 older schema version) is not checked.
