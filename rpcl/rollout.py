@@ -165,15 +165,15 @@ def run_batch(
     """
     if unknown := set(keep) - set(KEPT):
         raise ValueError(f"run_batch keeps {KEPT}, not {sorted(unknown)}")
+    step, observe = task.step, task.observe
     horizon = task.time_limit if horizon is None else horizon
     state = sim.get_state()
     B = len(state)
-    obs = task.observe(state)
-    kept: dict[str, list[np.ndarray]] = {name: [] for name in keep}
-    if "states" in kept:
-        kept["states"].append(state)
-    if "observations" in kept:
-        kept["observations"].append(obs)
+    obs = observe(state)
+    states = [state] if "states" in keep else None
+    observations = [obs] if "observations" in keep else None
+    actions: list[np.ndarray] | None = [] if "actions" in keep else None
+    rewards: list[np.ndarray] | None = [] if "rewards" in keep else None
     alive = np.ones(B, dtype=bool)
     failed, reached = np.zeros(B, dtype=bool), np.zeros(B, dtype=bool)
     lengths, score = np.zeros(B, dtype=np.int64), np.zeros(B)
@@ -184,20 +184,20 @@ def run_batch(
         if not everyone:
             a = np.where(alive.reshape(-1, *[1] * (a.ndim - 1)), a, null)
         frozen = state
-        result = task.step(sim, a)
+        result = step(sim, a)
         state = sim.get_state()
         if not everyone:
             state[~alive] = frozen[~alive]
             sim.set_state(state, rows=~alive)
-        obs = task.observe(state)
-        for name, value in (
-            ("states", state),
-            ("observations", obs),
-            ("actions", a),
-            ("rewards", result.reward),
-        ):
-            if name in kept:
-                kept[name].append(value)
+        obs = observe(state)
+        if states is not None:
+            states.append(state)
+        if observations is not None:
+            observations.append(obs)
+        if actions is not None:
+            actions.append(a)
+        if rewards is not None:
+            rewards.append(result.reward)
         score[alive] += result.score[alive]
         lengths[alive] += 1
         ended = alive & (result.failed | result.reached)
@@ -209,7 +209,12 @@ def run_batch(
         if not alive.any():
             break
     score += task.terminal_score(state, reached)
-    stacked = {name: np.stack(v, axis=1) if v else np.zeros((B, 0)) for name, v in kept.items()}
+
+    def stacked(steps: list[np.ndarray] | None) -> np.ndarray | None:
+        if steps is None:
+            return None
+        return np.stack(steps, axis=1) if steps else np.zeros((B, 0))
+
     return EpisodeBatch(
         score=score,
         lengths=lengths,
@@ -217,7 +222,10 @@ def run_batch(
         reached=reached,
         truncated=alive,
         final_states=state,
-        **stacked,
+        states=stacked(states),
+        observations=stacked(observations),
+        actions=stacked(actions),
+        rewards=stacked(rewards),
     )
 
 
