@@ -92,6 +92,7 @@ class RPCLConfig:
     Eq. 6 is linear in g and unbounded below, so |g| can drift."""
     reward_weight_decay: float = 0.0
     """L2 weight decay on φ (with ``reward_scale=weight_decay``)."""
+    # φ-update designs (each keeps eq. 8's gradient direction, or states how it departs)
     reward_step_scale: Literal["none", "horizon"] = "none"
     """φ step size: "horizon" divides ε₁ by H = 1/(1 − max(Γ ∪ {γ})); "none": ε₁ as given.
 
@@ -152,7 +153,8 @@ class RPCLConfig:
     Algorithm 1 takes one actor and one critic step per episode (lines 17-18), so E
     episodes are E gradient steps: on the drone (E = 279) that is too few for the actor to
     learn a landing from the env reward (docs/protocol.md, "The actor-critic's step per
-    episode")."""
+    episode"). The defaults of policy_epochs, ppo_clip, critic_epochs, policy_minibatches
+    and gae_lambda (1, None, 1, 1, 1.0) are Algorithm 1's step."""
     ppo_clip: float | None = None
     """PPO's clip ε for the passes after the first (Schulman et al. 2017), so reuse stays
     near the policy that collected the data (None: every pass the plain policy gradient of

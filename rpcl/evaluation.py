@@ -120,7 +120,7 @@ def rollout(
     sim.set_state(states)
     state = sim.get_state()
     policy.reset(task.observe(state), state)
-    keep = ("states", "rewards") * record + ("actions",) * record_actions
+    keep = (("states", "rewards") if record else ()) + (("actions",) if record_actions else ())
     batch = run_batch(
         task,
         sim,

@@ -67,11 +67,6 @@ def choices(annotation: Any) -> tuple[Any, ...] | None:
     return None
 
 
-def _choose(allowed: tuple[Any, ...]) -> str:
-    """The one message of a value outside a choice."""
-    return f"choose one of {list(allowed)}"
-
-
 def describe(annotation: Any) -> str:
     """A type as a user reads it: ``an integer``, ``a list of numbers``, ``true or false``,
     ``one of ['none', 'utility']``."""
@@ -132,7 +127,7 @@ def check_value(value: Any, annotation: Any) -> Any:
     if (allowed := choices(annotation)) is not None:
         if isinstance(value, str | int | float) and not _is_bool(value) and value in allowed:
             return value
-        raise SchemaError(_choose(allowed))
+        raise SchemaError(f"choose one of {list(allowed)}")
     if annotation is bool:
         if _is_bool(value):
             return bool(value)

@@ -109,7 +109,11 @@ def test_sb3_run_checkpoints_weights_only_evaluates_and_resumes(tmp_path: Path):
         ("cartpole", ["policy_learner=ppo", "sb3.n_steps=0.5"], "sb3.n_steps=0.5"),
         ("cartpole", ["policy_learner=ppo", "sb3.seed=3"], "sb3.seed is set by rpcl"),
         ("cartpole", ["sb3.n_steps=64"], "apply to policy_learner=ppo, sac or dqn"),
-        ("cartpole", ["policy_learner=a2c"], "policy_learner='a2c'"),
+        (
+            "cartpole",
+            ["policy_learner=a2c"],
+            "--set policy_learner=a2c: choose one of ['ac', 'ppo', 'sac', 'dqn']",
+        ),
     ],
 )
 def test_bad_policy_learner_input_is_one_line_exit_2_nothing_written(
