@@ -201,8 +201,8 @@ class TaskVecEnv(VecEnv):
     ) -> None:
         """Close the episode records of copies ``rows``, in copy order (as
         :func:`rpcl.rollout.run_episode` closes one); ``failed``/``ended`` over all copies."""
-        success = ~failed[rows]
-        final = self._score[rows] + self.task.terminal_score(state[rows], success)
+        reached_rows = ended[rows] & ~failed[rows]  # as rpcl.rollout.run_batch passes it
+        final = self._score[rows] + self.task.terminal_score(state[rows], reached_rows)
         for i, score in zip(rows, final, strict=True):
             T = int(self._length[i])
             reached = bool(ended[i] and not failed[i])
