@@ -7,6 +7,7 @@ import json
 import time
 from datetime import timedelta
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -261,7 +262,8 @@ def test_fuzz_set_grammar(items):
 
 @_FUZZ
 @given(st.text(max_size=20), st.sampled_from([int, float, bool, str, tuple[int, ...],
-                                              tuple[float, ...] | None]))  # fmt: skip
+                                              tuple[float, ...] | None,
+                                              Literal["none", "utility"]]))  # fmt: skip
 def test_fuzz_parse_text(text, annotation):
     try:
         parse_text(text, annotation)
@@ -356,7 +358,8 @@ _VALUES = st.recursive(
     max_leaves=8,
 )  # fmt: skip
 _TYPES = [int, float, bool, str, tuple[int, ...], tuple[float, float], list[str],
-          dict[str, float], float | None, tuple[float, ...] | None]  # fmt: skip
+          dict[str, float], float | None, tuple[float, ...] | None, Literal["a", "b"],
+          Literal["x"] | None]  # fmt: skip
 
 
 @_FUZZ
