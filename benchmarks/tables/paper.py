@@ -3,7 +3,7 @@ discount set Γ) and Table 3 (methods × robots, with what training used)."""
 
 from __future__ import annotations
 
-from benchmarks.results import CONTROLS, IRL_BASELINES, Results
+from benchmarks.results import CONTROLS, IRL_BASELINES, GroupResult, Results
 from benchmarks.suite import DEFAULT_VARIANT, DEMONSTRATOR_PREFIX
 from benchmarks.tables.format import (
     common_notes,
@@ -15,7 +15,7 @@ from benchmarks.tables.format import (
     mean_std,
 )
 from benchmarks.tables.table import Table
-from benchmarks.verdict import reward_text
+from benchmarks.verdict import reward_text, rpcl_groups
 
 # docs/protocol.md, "The paper's results" (environment score, mean ± std).
 PAPER_TABLE1: dict[str, dict[str, str]] = {
@@ -48,6 +48,22 @@ PAPER_TABLE2: dict[tuple[float, ...], dict[str, str]] = {
 }
 
 
+def learned_group(res: Results, robot: str, method: str) -> GroupResult | None:
+    """Table 1's group of a learned method: its default configuration; where the task ran
+    none, RPCL's verdict group (:func:`benchmarks.verdict.rpcl_groups`) or the method's one
+    other variant (the first by name if several)."""
+    g = res.group(robot, method)
+    if g is not None:
+        return g
+    if method == "rpcl":
+        return next(iter(rpcl_groups(res, robot)), None)
+    others = sorted(
+        (g for g in res.groups.values() if g.robot == robot and g.method == method),
+        key=lambda g: g.variant,
+    )
+    return others[0] if others else None
+
+
 def table1(res: Results) -> Table:
     robots = res.robots
     header = ["Task", "RPCL", "Demonstrator", "AC with env reward", "paper (RPCL / Demo / AC)"]
@@ -56,9 +72,9 @@ def table1(res: Results) -> Table:
         info = res.tasks[robot]
         demo_method = DEMONSTRATOR_PREFIX + (info.demonstrator or "")
         cells = [
-            res.group(robot, "rpcl"),
+            learned_group(res, robot, "rpcl"),
             res.group(robot, demo_method),
-            res.group(robot, "ac-env"),
+            learned_group(res, robot, "ac-env"),
         ]
         if not any(cells):
             continue
@@ -67,6 +83,9 @@ def table1(res: Results) -> Table:
             f"{paper['rpcl']} / {paper['demonstrator']} / {paper['ac-env']}" if paper else "–"
         )
         texts = [mean_std(c) for c in cells]
+        for i in (0, 2):
+            if cells[i] is not None and cells[i].variant != DEFAULT_VARIANT:
+                texts[i] += f" [{cells[i].variant}]"
         if cells[0] is not None and reward_text(cells[0].records).startswith("degenerate"):
             texts[0] += " (g degenerate)"
         rows.append([robot, *texts, paper_text])
@@ -78,6 +97,11 @@ def table1(res: Results) -> Table:
     notes.append(
         "Paper column: the paper's Table 1 (gym CartPole-v0 with a 1000-step limit, "
         "MountainCar-v0, MountainCarContinuous-v0; its own demonstrators, 1000 initial states)."
+    )
+    notes.append(
+        "`[variant]`: the task ran no default configuration of that method, so the cell "
+        "shows the verdict's RPCL variant, or AC with env reward under the variant it ran "
+        "(e.g. `[ppo]`: SB3's PPO as the policy learner)."
     )
     notes.append(
         "`(g degenerate)`: RPCL's learned reward is saturated or near-constant on the probe "

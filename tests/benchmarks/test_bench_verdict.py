@@ -279,3 +279,19 @@ def test_verdict_has_a_row_per_policy_learner_with_its_own_controls(tmp_path):
     ppo = dict(zip(header, by_learner["ppo"], strict=True))
     assert ppo["RPCL"].startswith("recommended-ppo")
     assert ppo["best control (same seeds)"] == "– (no control run)"
+
+
+def test_table1_shows_the_variant_a_task_ran_where_it_ran_no_default(tmp_path):
+    """A task with RPCL only as ``recommended-ppo`` and AC with env reward only as ``ppo``
+    gets both in Table 1, each marked with its variant, instead of "–"."""
+    from benchmarks.tables.paper import table1
+
+    with ResultStore(tmp_path) as store:
+        write_fake_cell(store, "demonstrator:lqr-paper", 0, [500.0, 500.0])
+        write_fake_cell(store, "rpcl", 0, [600.0, 800.0], "recommended-ppo", SHAPED)
+        write_fake_cell(store, "ac-env", 0, [300.0, 100.0], "ppo")
+    table = table1(collect(tmp_path))
+    row = dict(zip(table.header, table.rows[0], strict=True))
+    assert row["RPCL"] == "700 ± 100 [recommended-ppo]"
+    assert row["AC with env reward"] == "200 ± 100 [ppo]"
+    assert row["Demonstrator"].startswith("500")
