@@ -21,7 +21,8 @@ when used.
 Exit codes (also in ``--help`` and the README): 0 success; 1 results regress (``bench
 check``) or cells failed (``bench``), or a failure that is not the input's (a failed write,
 a part of the package that is not installed); 2 bad input (every :class:`robots.RobotError`
-and ``ValueError``: arguments, names, values, files; one line on stderr); 130 interrupted.
+and ``ValueError``: arguments, names, values, files; one line on stderr); 130 interrupted;
+143 ``rpcl train`` stopped by SIGTERM.
 """
 
 from __future__ import annotations
@@ -55,7 +56,9 @@ EXIT_CODES = """exit status:
   1    results regress (bench check) or cells failed (bench); another failure
        that is not the input's (a failed write, a part not installed)
   2    bad input: arguments, names, values, files (one line on stderr says which)
-  130  interrupted (Ctrl-C); run the same command again to resume"""
+  130  interrupted (Ctrl-C); run the same command again to resume (`rpcl train`
+       stops at the end of its episode with a checkpoint; a second Ctrl-C stops at once)
+  143  `rpcl train` stopped by SIGTERM (kill, a batch scheduler), as by Ctrl-C"""
 
 SET_GRAMMAR = (
     'VALUE is JSON (3, 0.1, true, [32,32], "utility"); a bare word is a string '
@@ -585,9 +588,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # rpcl.train.Interrupted: a stop at an episode's end
+        saved = f" ({exc}; checkpoint written)" if hasattr(exc, "exit_code") else ""
+        print(f"{PROG}: interrupted{saved}", file=sys.stderr)
+        return getattr(exc, "exit_code", 130)
 
 
 if __name__ == "__main__":

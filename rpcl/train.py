@@ -11,8 +11,12 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -123,6 +127,62 @@ def reward_scale(learner: RPCL) -> float:
         return float(learner.reward(learner.reward_features(traj)).abs().mean())
 
 
+class Interrupted(KeyboardInterrupt):
+    """A run stopped on a signal at an episode's end, after its checkpoint was written.
+
+    ``exit_code`` is the shell's 128 + signal number (130 for SIGINT, 143 for SIGTERM)."""
+
+    def __init__(self, signum: int, episode: int) -> None:
+        super().__init__(f"{signal.Signals(signum).name} at episode {episode}")
+        self.exit_code = 128 + signum
+        self.episode = episode
+
+
+class StopRequest:
+    """Set by :func:`graceful_stop` when a stop signal arrives; read at each episode's end."""
+
+    signum: int | None = None
+
+
+@contextmanager
+def graceful_stop() -> Iterator[StopRequest]:
+    """Turn SIGINT (Ctrl-C) and SIGTERM (``kill``, a batch scheduler's stop) into a stop at
+    the end of the current episode, with a checkpoint, so a resumed run loses nothing.
+
+    A second signal stops at once, as Ctrl-C always does (the last periodic checkpoint is
+    kept). A SIGINT the process was started ignoring (``nohup``, a shell's background job)
+    stays ignored. Outside the main thread, where Python cannot install handlers, nothing
+    changes.
+    """
+    stop = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    signums = [signal.SIGTERM]
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signums.append(signal.SIGINT)
+    previous = {s: signal.getsignal(s) for s in signums}
+
+    def on_signal(signum: int, frame: Any) -> None:
+        if stop.signum is not None:
+            raise KeyboardInterrupt
+        stop.signum = signum
+        print(
+            f"\n{signal.Signals(signum).name}: stopping at the end of this episode, with a "
+            "checkpoint (send it again to stop now)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    for s in signums:
+        signal.signal(s, on_signal)
+    try:
+        yield stop
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def train_run(
     robot: str,
     *,
@@ -135,6 +195,7 @@ def train_run(
     checkpoint_every_s: float = 120.0,
     snapshots: int = 10,
     progress: bool = True,
+    stop: StopRequest | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) one run in ``out``; return its summary.
 
@@ -142,7 +203,9 @@ def train_run(
     ``checkpoint.pt`` (every ``checkpoint_every_s`` seconds and at the end),
     ``snapshots/episode-NNNNNN.pt`` (the policy at ``snapshots`` evenly spaced episodes, for
     the stability analysis: final vs best policy) and ``summary.json``.
-    A directory with a checkpoint of the same configuration resumes.
+    A directory with a checkpoint of the same configuration resumes. With ``stop``
+    (:func:`graceful_stop`), a requested stop writes the checkpoint at the end of the
+    current episode and raises :class:`Interrupted`.
     """
     # Everything that can refuse the run does so before ``out`` is touched: a command that
     # fails before training leaves it exactly as it was.
@@ -252,6 +315,9 @@ def train_run(
         if time.perf_counter() - last_ckpt > checkpoint_every_s:
             checkpoint()
             last_ckpt = time.perf_counter()
+        if stop is not None and stop.signum is not None:
+            checkpoint()
+            raise Interrupted(stop.signum, stats["episode"])
 
     try:
         result = learner.train(callback=on_episode)
@@ -388,15 +454,17 @@ def cli_train(args: Any) -> int:
             f"unknown method {args.method!r}; choose one of {', '.join(available_methods())}"
         )
     out = args.out or f"runs/{args.robot}-{args.method}-s{args.seed}"
-    summary = train_run(
-        args.robot,
-        method=args.method,
-        demonstrator=args.demonstrator,
-        seed=args.seed,
-        episodes=args.episodes,
-        overrides=overrides,
-        out=out,
-    )
+    with graceful_stop() as stop:
+        summary = train_run(
+            args.robot,
+            method=args.method,
+            demonstrator=args.demonstrator,
+            seed=args.seed,
+            episodes=args.episodes,
+            overrides=overrides,
+            out=out,
+            stop=stop,
+        )
     # E counts BC's epochs and MaxEnt's iterations: say which (their env episodes are 0)
     steps = next(
         (f"{summary[k]} {k}" for k in ("epochs", "iterations") if k in summary),

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import time
 import types
 from pathlib import Path
 
@@ -215,3 +217,38 @@ def test_console_script(tmp_path):
     )  # fmt: skip
     assert bad.returncode == 2 and "unknown robot 'nosuchbot'" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_train_at_an_episode_end_with_a_checkpoint(tmp_path, run_cli, signum):
+    """Ctrl-C or SIGTERM in a real process: ``rpcl train`` writes its checkpoint at the end
+    of the current episode, exits 128 + signal, and the same command resumes from it."""
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "rpcl", "train", "cartpole", "--method", "ac-env",
+           "--episodes", "1000000", "--out", str(out)]  # fmt: skip
+    # SIGINT at its default (a background job's shell would start it ignored)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    curve = out / "curve.csv"
+    deadline = time.monotonic() + 120
+    while not (curve.exists() and curve.stat().st_size > 0) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)  # some episodes run
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum, err
+    assert "checkpoint written" in err and "Traceback" not in err
+    from rpcl.checkpoint import load_checkpoint
+
+    episode = load_checkpoint(out / "checkpoint.pt", resume=True)["learner"]["episode"]
+    rows = curve.read_text().splitlines()[1:]
+    assert episode > 0 and len(rows) == episode  # the curve ends where the checkpoint does
+    rc, stdout, _ = run_cli("train", "cartpole", "--method", "ac-env", "--episodes",
+                            episode + 3, "--out", out)  # fmt: skip
+    assert rc == 0 and f"{episode + 3} episodes" in stdout
+    assert len(curve.read_text().splitlines()[1:]) == episode + 3
