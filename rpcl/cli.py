@@ -22,7 +22,7 @@ Exit codes (also in ``--help`` and the README): 0 success; 1 results regress (``
 check``) or cells failed (``bench``), or a failure that is not the input's (a failed write,
 a part of the package that is not installed); 2 bad input (every :class:`robots.RobotError`
 and ``ValueError``: arguments, names, values, files; one line on stderr); 130 interrupted;
-143 ``rpcl train`` stopped by SIGTERM.
+143 stopped by SIGTERM (:mod:`rpcl.signals`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from typing import Any
 from robots import RobotError, RobotWarning, Task, load_task, robot_classes
 from rpcl.config import hyperparameter_help
 from rpcl.files import write_atomic
+from rpcl.signals import sigterm_as_interrupt
 from rpcl.tables import robots_table
 
 PROG = "rpcl"
@@ -58,7 +59,7 @@ EXIT_CODES = """exit status:
   2    bad input: arguments, names, values, files (one line on stderr says which)
   130  interrupted (Ctrl-C); run the same command again to resume (`rpcl train`
        stops at the end of its episode with a checkpoint; a second Ctrl-C stops at once)
-  143  `rpcl train` stopped by SIGTERM (kill, a batch scheduler), as by Ctrl-C"""
+  143  stopped by SIGTERM (kill, a batch scheduler): as by Ctrl-C"""
 
 SET_GRAMMAR = (
     'VALUE is JSON (3, 0.1, true, [32,32], "utility"); a bare word is a string '
@@ -569,7 +570,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("once")  # e.g. a broken demonstrator: say it once
             warnings.showwarning = _show_warning
-            return int(args.func(args))
+            with sigterm_as_interrupt():
+                return int(args.func(args))
     except BrokenPipeError:  # `rpcl robots | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
@@ -588,9 +590,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt as exc:  # rpcl.train.Interrupted: a stop at an episode's end
-        saved = f" ({exc}; checkpoint written)" if hasattr(exc, "exit_code") else ""
-        print(f"{PROG}: interrupted{saved}", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or rpcl.signals.Interrupted
+        saved = "; checkpoint written" if getattr(exc, "checkpointed", False) else ""
+        print(f"{PROG}: interrupted ({exc or 'SIGINT'}{saved})", file=sys.stderr)
         return getattr(exc, "exit_code", 130)
 
 

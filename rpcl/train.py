@@ -11,12 +11,8 @@ from __future__ import annotations
 import csv
 import json
 import shutil
-import signal
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +39,7 @@ from rpcl.diagnostics import (
 from rpcl.evaluation import rollout
 from rpcl.files import write_atomic
 from rpcl.learner import RPCL, NonFiniteError
+from rpcl.signals import Interrupted, StopRequest, graceful_stop
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
 # Methods that run through the shared actor-critic, as config overrides of RPCL.
@@ -125,62 +122,6 @@ def reward_scale(learner: RPCL) -> float:
     traj = learner.inventory.items[(learner.inventory.position - 1) % len(learner.inventory)]
     with torch.no_grad():
         return float(learner.reward(learner.reward_features(traj)).abs().mean())
-
-
-class Interrupted(KeyboardInterrupt):
-    """A run stopped on a signal at an episode's end, after its checkpoint was written.
-
-    ``exit_code`` is the shell's 128 + signal number (130 for SIGINT, 143 for SIGTERM)."""
-
-    def __init__(self, signum: int, episode: int) -> None:
-        super().__init__(f"{signal.Signals(signum).name} at episode {episode}")
-        self.exit_code = 128 + signum
-        self.episode = episode
-
-
-class StopRequest:
-    """Set by :func:`graceful_stop` when a stop signal arrives; read at each episode's end."""
-
-    signum: int | None = None
-
-
-@contextmanager
-def graceful_stop() -> Iterator[StopRequest]:
-    """Turn SIGINT (Ctrl-C) and SIGTERM (``kill``, a batch scheduler's stop) into a stop at
-    the end of the current episode, with a checkpoint, so a resumed run loses nothing.
-
-    A second signal stops at once, as Ctrl-C always does (the last periodic checkpoint is
-    kept). A SIGINT the process was started ignoring (``nohup``, a shell's background job)
-    stays ignored. Outside the main thread, where Python cannot install handlers, nothing
-    changes.
-    """
-    stop = StopRequest()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    signums = [signal.SIGTERM]
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        signums.append(signal.SIGINT)
-    previous = {s: signal.getsignal(s) for s in signums}
-
-    def on_signal(signum: int, frame: Any) -> None:
-        if stop.signum is not None:
-            raise KeyboardInterrupt
-        stop.signum = signum
-        print(
-            f"\n{signal.Signals(signum).name}: stopping at the end of this episode, with a "
-            "checkpoint (send it again to stop now)",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    for s in signums:
-        signal.signal(s, on_signal)
-    try:
-        yield stop
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def train_run(
@@ -317,7 +258,7 @@ def train_run(
             last_ckpt = time.perf_counter()
         if stop is not None and stop.signum is not None:
             checkpoint()
-            raise Interrupted(stop.signum, stats["episode"])
+            raise Interrupted(stop.signum, f"at episode {stats['episode']}", checkpointed=True)
 
     try:
         result = learner.train(callback=on_episode)

@@ -252,3 +252,18 @@ def test_a_signal_stops_train_at_an_episode_end_with_a_checkpoint(tmp_path, run_
                             episode + 3, "--out", out)  # fmt: skip
     assert rc == 0 and f"{episode + 3} episodes" in stdout
     assert len(curve.read_text().splitlines()[1:]) == episode + 3
+
+
+def test_sigterm_raises_the_interrupt_ctrl_c_raises_within_any_command():
+    """``rpcl.signals.sigterm_as_interrupt``: SIGTERM inside raises an ``Interrupted``
+    (a ``KeyboardInterrupt``, exit 143), and the previous handler is back after."""
+    import os
+
+    from rpcl.signals import Interrupted, sigterm_as_interrupt
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Interrupted) as info, sigterm_as_interrupt():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler runs before this returns
+    assert isinstance(info.value, KeyboardInterrupt) and info.value.exit_code == 143
+    assert signal.getsignal(signal.SIGTERM) is before
