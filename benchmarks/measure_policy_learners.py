@@ -33,7 +33,12 @@ WALK_M = 5.0  # the issue's goal: ≥ 5 m forward without falling
 def report(task_id: str, run: Path, states: np.ndarray) -> dict[str, Any]:
     """The greedy policy of ``run`` from ``states``."""
     task = load_task(task_id)
-    result = rollout(task, load_policy(run, task), states)
+    return result_summary(task, states, rollout(task, load_policy(run, task), states))
+
+
+def result_summary(task: Any, states: np.ndarray, result: Any) -> dict[str, Any]:
+    """Success rate, mean score and steps of a roll-out from ``states``; for the walker also
+    the fraction of states it went :data:`WALK_M` forward from without falling."""
     out = {
         "success": float(np.mean(result.success)),
         "score_mean": float(np.mean(result.scores)),
