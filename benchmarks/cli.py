@@ -15,6 +15,7 @@ training cells continue from their checkpoints, and the report is rewritten.
 from __future__ import annotations
 
 import shlex
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,8 @@ def _command(args: Any, preset: str, out: Path, workers: int | None) -> str:
 def cli_bench(args: Any) -> int:
     """Run a suite: ``args.preset``, ``args.backend``, ``args.workers``, ``args.out``
     (and optionally ``args.address`` for Ray). Returns 0 when every cell is done or its
-    training diverged, 1 when some failed otherwise, 130 when interrupted."""
+    training diverged, 1 when some failed otherwise, 130 when interrupted by Ctrl-C and 143
+    by SIGTERM."""
     preset = getattr(args, "preset", None) or "quick"
     # -- perf hook (benchmarks/perf/): not a suite, the performance figures ----------------
     if preset in ("perf", "perf-quick"):
@@ -70,8 +72,12 @@ def cli_bench(args: Any) -> int:
         f"{stats.wall_time_s / 60:.1f} min; report {out / 'report.md'}"
     )
     if stats.interrupted:
-        print("rpcl bench: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
+        name = signal.Signals(stats.exit_code - 128).name
+        print(
+            f"rpcl bench: interrupted ({name}); run the same command again to resume",
+            file=sys.stderr,
+        )
+        return stats.exit_code
     # A diverged training is a result (shown as "diverged" in the tables), not an error.
     return 1 if stats.failed - diverged else 0
 

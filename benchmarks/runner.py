@@ -61,6 +61,7 @@ class RunStats:
     diverged: int = 0  # of the failed: training diverged (a result, see cell.failure_of)
     wall_time_s: float = 0.0
     interrupted: bool = False
+    exit_code: int = 0  # when interrupted: 128 + the signal (130 Ctrl-C, 143 SIGTERM)
     failures: list[tuple[str, str, str | None]] = field(
         default_factory=list
     )  # label, error, why diverged
@@ -286,8 +287,9 @@ def _run_locked(
             Runner(backend, workers, address).run(
                 todo, on_start, on_result, tick=view.tick if view else lambda: None
             )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM as rpcl.signals.Interrupted
         stats.interrupted = True
+        stats.exit_code = getattr(exc, "exit_code", 130)
         status = "interrupted"
     except BaseException:
         status = "error"  # the runner itself failed (not a cell): never "complete"

@@ -54,9 +54,10 @@ def _lock_free(lock: Path) -> bool:
         return True
 
 
-@pytest.mark.slow  # two suite processes
-def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
-    episodes = 200
+def _bench_until_one_stored(tmp_path: Path, episodes: int):
+    """Start `rpcl bench` on :func:`tiny` in its own session; return once the demonstrator
+    cell is stored and the training cell has checkpointed: (process, command, env, out,
+    run dir, log)."""
     preset = tmp_path / "tiny.toml"
     preset.write_text(tiny(episodes))
     out = tmp_path / "out"
@@ -66,17 +67,34 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     log = (tmp_path / "first.log").open("w")
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log, start_new_session=True)
+    deadline = time.time() + 120
+    while True:
+        if proc.poll() is not None or time.time() > deadline:
+            log.close()
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail(
+                f"the suite did not get there in time: {(tmp_path / 'first.log').read_text()}"
+            )
+        run_dirs = list((out / "runs").glob("cartpole__ac-env__*"))
+        if run_dirs and (run_dirs[0] / "checkpoint.pt").exists() and _done_count(db) >= 1:
+            return proc, cmd, env, out, run_dirs[0], log
+        time.sleep(0.05)
+
+
+def _wait_lock_free(run_dir: Path) -> None:
+    """The orphaned worker notices its parent is gone and exits, releasing its run dir."""
+    deadline = time.time() + 15
+    while not _lock_free(run_dir / ".lock"):
+        assert time.time() < deadline, "an orphaned worker kept running"
+        time.sleep(0.1)
+
+
+@pytest.mark.slow  # two suite processes
+def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
+    episodes = 200
+    proc, cmd, env, out, run_dir, log = _bench_until_one_stored(tmp_path, episodes)
     try:
-        # Kill once the demonstrator cell is stored and the training cell has checkpointed.
-        deadline = time.time() + 120
-        while True:
-            assert proc.poll() is None, (tmp_path / "first.log").read_text()
-            assert time.time() < deadline, "the suite did not get there in time"
-            run_dirs = list((out / "runs").glob("cartpole__ac-env__*"))
-            ckpt = bool(run_dirs) and (run_dirs[0] / "checkpoint.pt").exists()
-            if ckpt and _done_count(db) >= 1:
-                break
-            time.sleep(0.05)
         os.kill(proc.pid, signal.SIGKILL)  # the suite process only; its workers are orphaned
         proc.wait(10)
     finally:
@@ -86,12 +104,8 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     with ResultStore(out) as store:
         before = {r.key: r.finished_at for r in store.records(with_scores=False)}
     assert len(before) == 1, "the training cell finished before the kill: raise episodes"
-    # The orphaned worker notices its parent is gone and exits, releasing its run dir.
-    deadline = time.time() + 15
-    while not _lock_free(run_dirs[0] / ".lock"):
-        assert time.time() < deadline, "an orphaned worker kept running"
-        time.sleep(0.1)
-    killed_at = sum(1 for _ in (run_dirs[0] / "curve.csv").open()) - 1
+    _wait_lock_free(run_dir)
+    killed_at = sum(1 for _ in (run_dir / "curve.csv").open()) - 1
     assert killed_at < episodes
 
     second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
@@ -118,6 +132,32 @@ def test_sigkill_then_restart_skips_finished_and_resumes(tmp_path):
     restarts = [i for i, (a, b) in enumerate(itertools.pairwise(times)) if b < a]
     assert len(restarts) == 1 and 0 < restarts[0] + 1 <= killed_at
     assert (out / "report.md").exists()
+
+
+@pytest.mark.slow  # two suite processes
+def test_sigterm_ends_the_session_as_interrupted_exit_143_then_resumes(tmp_path):
+    """`kill PID` (a batch scheduler's stop) ends the suite as Ctrl-C does, with 143."""
+    proc, cmd, env, out, run_dir, log = _bench_until_one_stored(tmp_path, episodes=200)
+    try:
+        os.kill(proc.pid, signal.SIGTERM)  # the suite process only, as `kill PID`
+        rc = proc.wait(30)
+    finally:
+        log.close()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    first = (tmp_path / "first.log").read_text()
+    assert rc == 128 + signal.SIGTERM, first
+    assert "rpcl bench: interrupted (SIGTERM); run the same command again to resume" in first
+    with ResultStore(out) as store:
+        assert len(store.records(with_scores=False)) == 1
+        assert [s["status"] for s in store.sessions()] == ["interrupted"]
+    _wait_lock_free(run_dir)
+    second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr
+    assert "1 already stored" in second.stderr
+    with ResultStore(out) as store:
+        assert [r.status for r in store.records(with_scores=False)] == ["done", "done"]
+        assert [s["status"] for s in store.sessions()] == ["interrupted", "complete"]
 
 
 def test_crash_and_exception_are_recorded_and_others_finish(tmp_path, monkeypatch):
