@@ -8,7 +8,9 @@ episodes and environment steps, then for the greedy final policy on the 200 vali
 states (``Task.validation_states``, for any choice of settings) and on the 1000 evaluation
 states (for the tables): the success rate, the mean score, and for the walker the fraction
 of states from which it went at least :data:`WALK_M` forward without falling; with
-``--versus``, its paired win rate against that demonstrator on the evaluation states.
+``--versus``, its paired win rate against that demonstrator on the evaluation states. The
+evaluation's per-state record, as ``rpcl eval --json`` writes it, is kept in the run
+directory as ``evaluation.json`` (for ``benchmarks.compare_runs``).
 (Wiring, like ``rpcl.train``: it may import ``controllers``.)
 """
 
@@ -25,9 +27,10 @@ import numpy as np
 from robots import load_task
 from rpcl.checkpoint import load_policy
 from rpcl.config import parse_overrides
-from rpcl.evaluation import rollout
+from rpcl.evaluation import evaluate, rollout
 
 WALK_M = 5.0  # the issue's goal: ≥ 5 m forward without falling
+EVALUATION_RECORD = "evaluation.json"
 
 
 def report(task_id: str, run: Path, states: np.ndarray) -> dict[str, Any]:
@@ -96,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         progress=False,
     )
     task = load_task(args.task)
+    policy = load_policy(out, task)
+    evaluation = evaluate(task, policy, policy_name=str(out / "checkpoint.pt"))
+    evaluation.write_json(out / EVALUATION_RECORD)
     row = {
         "task": args.task,
         "method": args.method,
@@ -107,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         "demonstrations": summary["demonstrations"],
         "train_s": round(time.perf_counter() - start, 1),
         "validation": report(args.task, out, task.validation_states()),
-        "evaluation": report(args.task, out, task.evaluation_states()),
+        "evaluation": result_summary(task, task.evaluation_states(), evaluation),
     }
     if args.versus:
         row["paired"] = paired_win(args.task, out, args.versus)

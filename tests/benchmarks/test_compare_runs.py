@@ -88,3 +88,24 @@ def test_walker_records_count_the_episodes_that_walked(tmp_path, capsys) -> None
     assert "walked ≥ 5 m" in out
     assert _row(out, "gait")[4] == "100.0 %"
     assert _row(out, "still")[4] == "0.0 %"
+
+
+def test_a_measured_run_keeps_its_evaluation_record_for_comparison(tmp_path, capsys) -> None:
+    """benchmarks.measure_policy_learners writes `rpcl eval --json`'s record of its greedy
+    final policy on the 1000 evaluation states; compare_runs pairs it with a demonstrator's."""
+    from benchmarks.measure_policy_learners import EVALUATION_RECORD
+    from benchmarks.measure_policy_learners import main as measure_main
+    from rpcl.cli import main
+
+    run = tmp_path / "run"
+    assert (
+        measure_main(["cartpole", "ac-env", "ac", "0", "--episodes", "2", "--out", str(run)]) == 0
+    )
+    row = json.loads(capsys.readouterr().out)
+    record = json.loads((run / EVALUATION_RECORD).read_text())
+    assert record["n_episodes"] == 1000 and record["policy"] == str(run / "checkpoint.pt")
+    assert row["evaluation"]["score_mean"] == pytest.approx(np.mean(record["scores"]))
+    assert main(["eval", "cartpole", "--policy", "lqr", "--json", f"{tmp_path}/lqr"]) == 0
+    assert compare_main([f"lqr={tmp_path}/lqr", f"run={run / EVALUATION_RECORD}"]) == 0
+    row = _row(capsys.readouterr().out, "run")
+    assert row[1] == "1 × 1000" and float(row[4].split(" [")[0]) > 0  # LQR balances longer
