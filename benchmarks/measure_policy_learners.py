@@ -53,14 +53,17 @@ def result_summary(task: Any, states: np.ndarray, result: Any) -> dict[str, Any]
     return out
 
 
-def paired_win(task_id: str, run: Path, demonstrator: str) -> dict[str, float]:
+def paired_win(
+    task_id: str, run: Path, demonstrator: str, scores: np.ndarray | None = None
+) -> dict[str, float]:
     """The run's greedy policy against ``demonstrator`` on the 1000 evaluation states,
-    paired by state: the fractions of states where it scores better, equal, worse."""
+    paired by state: the fractions of states where it scores better, equal, worse.
+    ``scores``: the run's own, where they are at hand (else it is rolled out again)."""
     from controllers import load_demonstrator
 
     task = load_task(task_id)
     states = task.evaluation_states()
-    ours = rollout(task, load_policy(run, task), states).scores
+    ours = rollout(task, load_policy(run, task), states).scores if scores is None else scores
     theirs = rollout(task, load_demonstrator(demonstrator, task), states).scores
     better = ours > theirs if task.higher_is_better else ours < theirs
     return {
@@ -116,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         "evaluation": result_summary(task, task.evaluation_states(), evaluation),
     }
     if args.versus:
-        row["paired"] = paired_win(args.task, out, args.versus)
+        row["paired"] = paired_win(args.task, out, args.versus, evaluation.scores)
     if "reward_diagnostics" in summary:
         row["reward_degenerate"] = summary["reward_diagnostics"].get("reward_degenerate")
     print(json.dumps(row), flush=True)

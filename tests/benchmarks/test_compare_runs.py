@@ -98,10 +98,10 @@ def test_a_measured_run_keeps_its_evaluation_record_for_comparison(tmp_path, cap
     from rpcl.cli import main
 
     run = tmp_path / "run"
-    assert (
-        measure_main(["cartpole", "ac-env", "ac", "0", "--episodes", "2", "--out", str(run)]) == 0
-    )
+    argv = ["cartpole", "ac-env", "ac", "0", "--episodes", "2", "--out", str(run)]
+    assert measure_main([*argv, "--versus", "lqr"]) == 0
     row = json.loads(capsys.readouterr().out)
+    paired = row["paired"]
     record = json.loads((run / EVALUATION_RECORD).read_text())
     assert record["n_episodes"] == 1000 and record["policy"] == str(run / "checkpoint.pt")
     assert row["evaluation"]["score_mean"] == pytest.approx(np.mean(record["scores"]))
@@ -109,3 +109,5 @@ def test_a_measured_run_keeps_its_evaluation_record_for_comparison(tmp_path, cap
     assert compare_main([f"lqr={tmp_path}/lqr", f"run={run / EVALUATION_RECORD}"]) == 0
     row = _row(capsys.readouterr().out, "run")
     assert row[1] == "1 × 1000" and float(row[4].split(" [")[0]) > 0  # LQR balances longer
+    lqr_loses = float(row[5].rstrip(" %").split(" / ")[2])  # where the run scores more
+    assert paired["versus"] == "lqr" and 100 * paired["win"] == pytest.approx(lqr_loses, abs=0.06)
