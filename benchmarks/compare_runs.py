@@ -6,11 +6,11 @@ that compare single runs outside a suite (the suite's own verdict is ``benchmark
 each ``FILE`` (written by ``rpcl eval ROBOT --policy P --json FILE``; several files for one
 name are its seeds, paired in the order given) and prints a markdown table: per name, the
 mean ± standard deviation of the score over every (seed, state), the success rate, for the
-walker the share of episodes that went :data:`~benchmarks.measure_policy_learners.WALK_M`
-forward without falling, and for every name after the first the first's mean paired
-difference with its 95 % two-stage bootstrap interval (seeds, then states: as the verdict's
-"RPCL beats it?", :func:`benchmarks.verdict.beats`) and the first's win / tie / loss share.
-Positive differences mean the first is better, whichever way the task's score points.
+walker the share of episodes that walked (:func:`benchmarks.measure_policy_learners.walked`),
+and for every name after the first the first's mean paired difference with its 95 %
+two-stage bootstrap interval (seeds, then states: as the verdict's "RPCL beats it?",
+:func:`benchmarks.verdict.beats`) and the first's win / tie / loss share. Positive
+differences mean the first is better, whichever way the task's score points.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.measure_policy_learners import WALK_M
+from benchmarks.measure_policy_learners import walked
 from benchmarks.stats import DEFAULT_REPS, hierarchical_bootstrap_ci
 from benchmarks.tabular import markdown_table
 from robots import load_task
@@ -49,8 +49,9 @@ def load_entry(spec: str) -> Entry:
     name, sep, files = spec.partition("=")
     if not sep or not name or not files:
         raise ValueError(f"{spec!r}: expected NAME=FILE[,FILE ...]")
+    paths = files.split(",")
     records = []
-    for file in files.split(","):
+    for file in paths:
         try:
             records.append(json.loads(Path(file).read_text()))
         except (OSError, json.JSONDecodeError) as exc:
@@ -61,7 +62,7 @@ def load_entry(spec: str) -> Entry:
         if missing:
             raise ValueError(f"{file}: not an `rpcl eval --json` record (no {sorted(missing)})")
     first = records[0]
-    for file, r in zip(files.split(","), records, strict=True):
+    for file, r in zip(paths, records, strict=True):
         if (r["robot"], r["initial_states"]) != (first["robot"], first["initial_states"]):
             raise ValueError(f"{file}: another robot or other initial states than {name}'s first")
     return Entry(
@@ -75,16 +76,16 @@ def load_entry(spec: str) -> Entry:
     )
 
 
-def walked(entry: Entry) -> np.ndarray | None:
-    """Per (seed, state): went ``WALK_M`` forward and ended up (the walker only), else None."""
+def entry_walked(entry: Entry) -> np.ndarray | None:
+    """Per (seed, state): went ``WALK_M`` forward and stayed up (the walker only), else None;
+    a walker's success is that it did not fall."""
     task = load_task(entry.robot)
     if task.name != "walker":
         return None
     states = task.evaluation_states(entry.scores.shape[1])
     if states_hash(task.name, states) != entry.initial_states:
         raise ValueError(f"{entry.name}: its initial states are not the evaluation set's first N")
-    forward = entry.final_states[:, :, task.x] - states[None, :, task.x] >= WALK_M
-    return forward & entry.success
+    return walked(task, states, entry.final_states, entry.success)
 
 
 def compare_rows(entries: list[Entry], reps: int = DEFAULT_REPS) -> tuple[list[str], list[list]]:
@@ -94,7 +95,7 @@ def compare_rows(entries: list[Entry], reps: int = DEFAULT_REPS) -> tuple[list[s
         if (e.robot, e.initial_states) != (base.robot, base.initial_states):
             raise ValueError(f"{e.name}: another robot or other initial states than {base.name}")
     S, N = base.scores.shape
-    walk = [walked(e) for e in entries]
+    walk = [entry_walked(e) for e in entries]
     header = ["policy", "seeds × states", "score mean ± sd", "success"]
     header += ["walked ≥ 5 m"] if walk[0] is not None else []
     header += [f"{base.name} − it [95 % CI]", f"{base.name} win / tie / loss"]

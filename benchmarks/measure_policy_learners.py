@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from robots import load_task
-from rpcl.checkpoint import load_policy
+from rpcl.checkpoint import CHECKPOINT_NAME, load_policy
 from rpcl.config import parse_overrides
 from rpcl.evaluation import evaluate, rollout
 
@@ -33,10 +33,10 @@ WALK_M = 5.0  # the issue's goal: ≥ 5 m forward without falling
 EVALUATION_RECORD = "evaluation.json"
 
 
-def report(task_id: str, run: Path, states: np.ndarray) -> dict[str, Any]:
-    """The greedy policy of ``run`` from ``states``."""
-    task = load_task(task_id)
-    return result_summary(task, states, rollout(task, load_policy(run, task), states))
+def walked(task: Any, states: np.ndarray, final_states: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Per episode: went :data:`WALK_M` forward from ``states`` and stayed ``up`` (the walker's
+    success: no fall). ``final_states`` may carry a leading seed axis."""
+    return (final_states[..., task.x] - states[:, task.x] >= WALK_M) & up
 
 
 def result_summary(task: Any, states: np.ndarray, result: Any) -> dict[str, Any]:
@@ -48,8 +48,7 @@ def result_summary(task: Any, states: np.ndarray, result: Any) -> dict[str, Any]
         "steps_mean": float(np.mean(result.lengths)),
     }
     if task.name == "walker":
-        walked = (result.final_states[:, task.x] - states[:, task.x] >= WALK_M) & ~result.failed
-        out["walked_5m"] = float(np.mean(walked))
+        out["walked_5m"] = float(np.mean(walked(task, states, result.final_states, ~result.failed)))
     return out
 
 
@@ -103,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     task = load_task(args.task)
     policy = load_policy(out, task)
-    evaluation = evaluate(task, policy, policy_name=str(out / "checkpoint.pt"))
+    validation = task.validation_states()
+    evaluation = evaluate(task, policy, policy_name=str(out / CHECKPOINT_NAME))
     evaluation.write_json(out / EVALUATION_RECORD)
     row = {
         "task": args.task,
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         "env_steps": summary["env_steps"],
         "demonstrations": summary["demonstrations"],
         "train_s": round(time.perf_counter() - start, 1),
-        "validation": report(args.task, out, task.validation_states()),
+        "validation": result_summary(task, validation, rollout(task, policy, validation)),
         "evaluation": result_summary(task, task.evaluation_states(), evaluation),
     }
     if args.versus:
