@@ -12,11 +12,11 @@
                [--workers W] [--out DIR] [--address RAY_ADDRESS]
     rpcl bench check --against FILE [--results DIR | --out DIR]
 
-This is wiring (with :mod:`rpcl.train` and ``benchmarks/``; ``.importlinter`` holds the
-rest of ``rpcl`` to being a library): it resolves names through the registries (robots,
-demonstrators) and calls into the parts. ``train`` and ``bench`` are handed to
-``rpcl.train.cli_train`` and ``benchmarks.cli.cli_bench`` / ``cli_check``, imported only
-when used.
+This is wiring (with :mod:`rpcl.robot_commands`, :mod:`rpcl.train` and ``benchmarks/``;
+``.importlinter`` holds the rest of ``rpcl`` to being a library): it resolves names through
+the registries (robots, demonstrators) and calls into the parts. ``robots`` is
+:mod:`rpcl.robot_commands`; ``train`` and ``bench`` are handed to ``rpcl.train.cli_train``
+and ``benchmarks.cli.cli_bench`` / ``cli_check``, imported only when used.
 
 Exit codes (also in ``--help`` and the README): 0 success; 1 results regress (``bench
 check``) or cells failed (``bench``), or a failure that is not the input's (a failed write,
@@ -28,7 +28,6 @@ and ``ValueError``: arguments, names, values, files; one line on stderr); 130 in
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -38,11 +37,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from robots import RobotError, RobotWarning, Task, load_task, robot_classes
+from robots import RobotError, Task, load_task
 from rpcl.config import hyperparameter_help
-from rpcl.files import write_atomic
+from rpcl.files import check_output_file
+from rpcl.robot_commands import cmd_robots
 from rpcl.signals import sigterm_as_interrupt
-from rpcl.tables import robots_table
 
 PROG = "rpcl"
 
@@ -91,16 +90,6 @@ def _seed(text: str) -> int:
     return n
 
 
-def _check_output_file(path: str | Path, what: str) -> Path:
-    """Fail before the work, not after it, when an output cannot be written."""
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{what} {path} is a directory, expected a file name")
-    if not path.parent.is_dir():
-        raise ValueError(f"{what} {path}: directory {path.parent} does not exist")
-    return path
-
-
 @contextmanager
 def _importing(module: str, command: str) -> Iterator[None]:
     """Around the import of ``module``, the part that implements ``command``: a part that
@@ -126,113 +115,6 @@ def _importing(module: str, command: str) -> Iterator[None]:
 
 def _exit_code(value: Any) -> int:
     return value if isinstance(value, int) and not isinstance(value, bool) else 0
-
-
-# -- rpcl robots --------------------------------------------------------------------------
-def robot_rows() -> tuple[list[dict[str, Any]], list[str]]:
-    """One row per registered task (robot x action variant), and the problems of broken
-    robots: those the loader left out (:func:`robots.robot_problems`) and those found
-    building them, one message each."""
-    from controllers import demonstrators_for
-    from robots import model_problems, robot_problems
-    from robots.checks import check_task
-
-    rows = []
-    errors = [m for messages in robot_problems().values() for m in messages]
-    for name, cls in robot_classes(warn=False).items():
-        problems = model_problems(name)
-        if problems:
-            errors.extend(problems)
-            continue
-        versions = [False, True] if cls.supports_absorbing else [False]
-        rewards = [None, *cls.versions]  # the robot's first definition, then its versions
-        combos = ((v, r, a) for v in cls.actions for r in rewards for a in versions)
-        for variant, reward, absorbing in combos:
-            try:
-                task = cls(variant)
-                if reward is not None:
-                    task.use_version(reward)
-                problems = check_task(task, batch_size=1, variants=(variant,))
-                if problems:
-                    errors.extend(p for p in problems if p not in errors)
-                    continue
-                if absorbing:
-                    task.make_absorbing()
-                row = task.describe()
-            except Exception as exc:  # a broken robot must not hide the others
-                message = f"robot {name!r} ({variant}): {' '.join(str(exc).split())}"
-                if message not in errors:
-                    errors.append(message)
-                continue
-            row["variant"] = variant
-            row["description"] = (
-                task.description
-                + (f" ({reward}: {cls.versions[reward]})" if reward is not None else "")
-                + (" (termination-free: absorbing until the time limit)" if absorbing else "")
-            )
-            row["state"] = list(task.state_names)
-            row["survival"] = task.survival
-            row["score_cap"] = task.score_cap
-            row["model"] = str(task.model_path) if task.model_path else None
-            row["demonstrators"] = demonstrators_for(name, variant)
-            rows.append(row)
-    return rows, errors
-
-
-def cmd_robots(args: argparse.Namespace) -> int:
-    """``rpcl robots``: every registered robot, task variant, and the demonstrators for it."""
-    if args.check is not None:
-        return cmd_robots_check(args.check)
-    if args.new is not None:
-        return cmd_robots_new(*args.new)
-    with warnings.catch_warnings():  # the problems are listed below, once each
-        warnings.simplefilter("ignore", RobotWarning)
-        rows, errors = robot_rows()
-    if args.json is not None:
-        text = json.dumps(rows, indent=1)
-        if args.json == "-":
-            print(text)
-        else:
-            write_atomic(_check_output_file(args.json, "--json"), text + "\n")
-    else:
-        print(robots_table(rows))
-    for err in errors:
-        print(f"{PROG} robots: {err}", file=sys.stderr)
-    return 2 if errors else 0
-
-
-def cmd_robots_check(name: str) -> int:
-    """``rpcl robots --check NAME``: every plug-in check on one robot; exit 2 on a problem."""
-    from robots import check_robot
-
-    problems = check_robot(name)
-    for problem in problems:
-        print(f"{PROG} robots --check: {problem}", file=sys.stderr)
-    if problems:
-        return 2
-    cls = robot_classes(warn=False)[name]
-    print(
-        f"robot {name!r}: ok (entry point, attributes, model file, observation size, and "
-        f"{len(cls.actions)} action variant(s) stepped, each action component against the "
-        f"model's actuators: {', '.join(cls.actions)})"
-    )
-    return 0
-
-
-def cmd_robots_new(name: str, directory: str) -> int:
-    """``rpcl robots --new NAME DIR``: a new robot's distribution from the template."""
-    from robots.scaffold import names, new_robot
-
-    files = new_robot(name, directory)
-    package = names(name)["package"]
-    print(f"wrote {len(files)} files of robot {name!r} into {directory}:")
-    for path in files:
-        print(f"  {path}")
-    print(
-        f"next: pip install -e {directory}; {PROG} robots --check {name}; "
-        f"pytest {Path(directory) / 'tests'}; then edit {package}/model.xml and task.py"
-    )
-    return 0
 
 
 # -- policies -----------------------------------------------------------------------------
@@ -309,7 +191,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     task = load_task(args.robot)
-    out = _check_output_file(args.json, "--json") if args.json else None
+    out = check_output_file(args.json, "--json") if args.json else None
     n = args.episodes
     task.evaluation_states(n)  # validates n against the set's size before any work
     renderer = _video_renderer(task, args.video) if args.video else None
@@ -371,7 +253,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     from rpcl.demonstrations import record_demonstrations, training_initial_states
 
     task = load_task(args.robot)
-    out = _check_output_file(args.out, "--out")
+    out = check_output_file(args.out, "--out")
     demonstrator = load_named_demonstrator(args.demonstrator, task, args.set)
     states = training_initial_states(task, args.episodes, args.seed)
     demos = record_demonstrations(

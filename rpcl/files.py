@@ -1,4 +1,5 @@
-"""Files written whole or not at all: the one atomic write every result file goes through."""
+"""Files written whole or not at all: the one atomic write every result file goes through,
+and the check of an output's place before the work that fills it."""
 
 from __future__ import annotations
 
@@ -35,3 +36,13 @@ def write_atomic(path: str | Path, data: str | bytes, what: str = "") -> None:
         tmp.unlink(missing_ok=True)
         name = f"{what} {path}" if what else str(path)
         raise OSError(f"cannot write {name}: {exc.strerror or exc}") from None
+
+
+def check_output_file(path: str | Path, what: str) -> Path:
+    """Fail before the work, not after it, when an output cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a directory, expected a file name")
+    if not path.parent.is_dir():
+        raise ValueError(f"{what} {path}: directory {path.parent} does not exist")
+    return path

@@ -1,6 +1,6 @@
 """What the ``rpcl`` command prints: the robots table and the evaluation summary.
 
-Plain text, aligned columns; the data comes from :func:`rpcl.cli.robot_rows` and
+Plain text, aligned columns; the data comes from :func:`rpcl.robot_commands.robot_rows` and
 :class:`rpcl.evaluation.EvaluationResult`.
 """
 
