@@ -114,6 +114,14 @@ class Walker(MujocoTask):
     100 m more within 25 s (a sustained > 4 m/s; the ``gait`` demonstrator walks ~15 m). Only
     the environment-reward rows use it; RPCL never sees either reward, and every method is
     ranked by the score.
+
+    Termination-free version ``walker-absorbing`` (and ``walker-fallcost-absorbing``): a fall
+    holds the fallen walker in its state until step 1000, earning that state's reward (a
+    learned g(s_T); the environment's 0: no progress, no effort). Under the standard rule a
+    learned reward that is negative on the learner's states makes falling at once its
+    optimum, and a positive one is a survival bonus; held, a fall keeps g(s_T) for the rest of
+    the horizon, so only g's shape can make falling worse than walking. The score is the
+    standard task's.
     """
 
     name = "walker"
@@ -137,6 +145,7 @@ class Walker(MujocoTask):
         "continuous": ActionSpec("continuous", low=(-1.0,) * 6, high=(1.0,) * 6),
     }
     versions = {"fallcost": "the environment reward charges a fall 100 (the score unchanged)"}  # noqa: RUF012
+    supports_absorbing = True  # `<task>-absorbing`: see README.md
     time_limit = 1000
     survival = True
     higher_is_better = True
