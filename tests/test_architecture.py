@@ -13,7 +13,12 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-WIRING = ("rpcl.__main__", "rpcl.cli", "rpcl.robot_commands", "rpcl.train")  # the rpcl modules that may import them
+WIRING = (
+    "rpcl.__main__",
+    "rpcl.cli",
+    "rpcl.robot_commands",
+    "rpcl.train",
+)  # the rpcl modules that may import them
 
 
 def test_import_contracts_hold():

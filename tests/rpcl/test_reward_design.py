@@ -221,12 +221,26 @@ def test_learned_reward_keeps_g_of_the_terminal_state_when_absorbed():
     assert learner.absorbed_steps(t) == task.time_limit - 2
 
 
-def test_absorbing_versions_are_registered_and_walker_has_none():
+def test_absorbing_versions_are_registered_and_refused_where_a_task_has_none(monkeypatch):
     task = load_task("mountaincar-continuous-absorbing")
     assert task.absorbing and task.variant == "continuous"
     assert "absorbing" in task.describe()["termination"]
+    walker = load_task("walker-fallcost-absorbing")  # a reward version and the suffix compose
+    assert walker.absorbing and walker.version == "fallcost"
+    assert walker.task_id == "walker-fallcost-absorbing"
+    with pytest.raises(RobotError, match="no termination-free"):
+        PointTask().make_absorbing()
+    monkeypatch.setattr(type(walker), "supports_absorbing", False)
     with pytest.raises(RobotError, match="no termination-free"):
         load_task("walker-absorbing")
+
+
+def test_a_task_without_a_termination_free_version_exits_2(run_cli, tmp_path, monkeypatch):
+    monkeypatch.setattr(type(load_task("walker")), "supports_absorbing", False)
+    out = tmp_path / "run"
+    rc, _, err = run_cli("train", "walker-absorbing", "--demonstrator", "gait", "--out", out)
+    assert rc == 2 and "no termination-free" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(
@@ -330,7 +344,6 @@ def test_initial_log_std_sets_a_continuous_policys_exploration():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["train", "walker-absorbing", "--demonstrator", "gait"], "no termination-free"),
         (
             ["train", "cartpole", "--demonstrator", "lqr-paper", "--set", "reward_grad_clip=0"],
             "reward_grad_clip",

@@ -16,7 +16,10 @@ def _stream(task, seed: int):
     return lambda: task.sample_initial_states(rng, 1)[0]
 
 
-@pytest.mark.parametrize("task_id", ["walker", "cartpole", "crazyflie", "mountaincar-absorbing"])
+@pytest.mark.parametrize(
+    "task_id",
+    ["walker", "cartpole", "crazyflie", "mountaincar-absorbing", "walker-fallcost-absorbing"],
+)
 def test_batched_copies_agree_with_single_environments_step_by_step(task_id):
     """Same initial states, same actions: every observation, reward, end and reset of the
     B-copy VecEnv is the single gymnasium environment's (the MuJoCo batch to rounding)."""
