@@ -121,7 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.versus:
         row["paired"] = paired_win(args.task, out, args.versus, evaluation.scores)
     if "reward_diagnostics" in summary:
-        row["reward_degenerate"] = summary["reward_diagnostics"].get("reward_degenerate")
+        diagnostics = summary["reward_diagnostics"]
+        for key in ("reward_degenerate", "reward_mean_policy", "reward_mean_demonstrations"):
+            row[key] = diagnostics.get(key)
     print(json.dumps(row), flush=True)
     return 0
 

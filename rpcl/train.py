@@ -25,6 +25,7 @@ from rpcl.checkpoint import (
     CHECKPOINT_NAME,
     CheckpointError,
     load_checkpoint,
+    load_policy,
     save_checkpoint,
     save_snapshot,
 )
@@ -286,7 +287,7 @@ def train_run(
         bar.close()
     summary = {**meta, **result, "wall_time_s": round(time.perf_counter() - start, 2)}
     if isinstance(learner, RPCL) and config.reward_source != "env":
-        summary["reward_diagnostics"] = final_reward_diagnostics(learner, demonstrator)
+        summary["reward_diagnostics"] = final_reward_diagnostics(learner, demonstrator, out)
     _write_json(out / "summary.json", summary)
     return summary
 
@@ -314,28 +315,47 @@ def _write_json(path: Path, value: dict[str, Any]) -> None:
     write_atomic(path, json.dumps(value, indent=1))
 
 
-def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[str, Any]:
+def final_reward_diagnostics(
+    learner: RPCL, demonstrator: str | None, run_dir: Path | None = None
+) -> dict[str, Any]:
     """The trained reward's diagnostics (rpcl.diagnostics): saturation and spread on the
-    probe set, and — analysis only, never seen by the learner — the rank correlation of g
-    with the environment's reward-to-go on ``demonstrator``'s states from the probe initial
-    states (``None`` without a demonstrator)."""
-    out: dict[str, Any] = {
+    probe set; the mean of g along the trained greedy policy's own episodes from the probe
+    initial states (``reward_mean_policy``; from the checkpoint in ``run_dir``) and along
+    ``demonstrator``'s from the same states (``reward_mean_demonstrations``); and the rank
+    correlation of g with the environment's reward-to-go on the demonstrator's states. All
+    analysis only, never seen by the learner; ``None`` where there is no checkpoint or no
+    demonstrator. The two means tell a reward that pays the learner for any step (a survival
+    bonus, both high) from one that pays the demonstrator's steps and charges the learner's
+    (under termination at no cost, a reason to end the episode at once)."""
+    diagnostics: dict[str, Any] = {
         "probe": f"{PROBE_SIZE} observations uniform in the task's probe box (Task.probe_box)",
         **learner.reward_diagnostics(),
+        "reward_mean_policy": None,
+        "reward_mean_demonstrations": None,
         "reward_rank_corr": None,
     }
+    if run_dir is not None and (run_dir / CHECKPOINT_NAME).exists():
+        own = _reward_along(learner, load_policy(run_dir, learner.task))[0]
+        diagnostics["reward_mean_policy"] = float(np.concatenate(own).mean())
     if demonstrator is None:
-        return out
+        return diagnostics
     from controllers import load_demonstrator  # wiring: the learner never imports it
 
     task = learner.task
-    result = rollout(
-        task,
-        load_demonstrator(demonstrator, task),
-        probe_initial_states(task),
-        record=True,
-        record_actions=True,
-    )
+    g, result = _reward_along(learner, load_demonstrator(demonstrator, task))
+    diagnostics["reward_mean_demonstrations"] = float(np.concatenate(g).mean())
+    diagnostics["reward_rank_corr"] = reward_to_go_rank_correlation(g, result.rewards)
+    states = int(result.lengths.sum())
+    on = f"{len(g)} {demonstrator} demonstrations, probe s0 ({states} states)"
+    diagnostics["rank_corr_on"] = on
+    return diagnostics
+
+
+def _reward_along(learner: RPCL, policy: Any) -> tuple[list[np.ndarray], Any]:
+    """g on the states of ``policy``'s episodes from the probe initial states (each
+    episode's g(s_0..s_{T-1}), with its actions where g reads them) and the roll-out."""
+    task = learner.task
+    result = rollout(task, policy, probe_initial_states(task), record=True, record_actions=True)
     g = []
     for states, actions in zip(result.trajectories, result.actions, strict=True):
         obs = task.observe(states[:-1])
@@ -346,10 +366,7 @@ def final_reward_diagnostics(learner: RPCL, demonstrator: str | None) -> dict[st
             continue
         with torch.no_grad():
             g.append(learner.reward(x).double().numpy())
-    out["reward_rank_corr"] = reward_to_go_rank_correlation(g, result.rewards)
-    states = int(result.lengths.sum())
-    out["rank_corr_on"] = f"{len(g)} {demonstrator} demonstrations, probe s0 ({states} states)"
-    return out
+    return g, result
 
 
 # Options added since runs were first stored, at their defaults: a run stored before an

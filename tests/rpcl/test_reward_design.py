@@ -313,11 +313,18 @@ def test_every_rpcl_family_run_reports_its_reward_diagnostics(tmp_path):
         )
         diag = json.loads((out / "summary.json").read_text())["reward_diagnostics"]
         assert {"reward_saturated_frac", "reward_spread", "reward_rank_corr"} <= set(diag)
+        # g along the trained policy's own episodes and along the demonstrator's (tanh-bounded)
+        assert -1.0 <= diag["reward_mean_policy"] <= 1.0
+        assert -1.0 <= diag["reward_mean_demonstrations"] <= 1.0
         rows = list(csv.DictReader((out / "curve.csv").open()))
         assert rows[0]["reward_spread"] != ""  # episode 1 is a scheduled reward step
-    assert json.loads((tmp_path / "constant-reward" / "summary.json").read_text())[
-        "reward_diagnostics"
-    ]["reward_degenerate"]
+    constant = json.loads((tmp_path / "constant-reward" / "summary.json").read_text())
+    assert constant["reward_diagnostics"]["reward_degenerate"]
+    assert constant["reward_diagnostics"]["reward_mean_policy"] == 1.0  # +1 on every state
+    assert constant["reward_diagnostics"]["reward_mean_demonstrations"] == 1.0
+    frozen = json.loads((tmp_path / "frozen-reward" / "summary.json").read_text())
+    frozen = frozen["reward_diagnostics"]  # a random g: the two sets of states score apart
+    assert frozen["reward_mean_policy"] != frozen["reward_mean_demonstrations"]
 
 
 def test_default_rpcl_saturates_on_its_first_phi_step():
