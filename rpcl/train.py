@@ -319,9 +319,10 @@ def final_reward_diagnostics(
     learner: RPCL, demonstrator: str | None, run_dir: Path | None = None
 ) -> dict[str, Any]:
     """The trained reward's diagnostics (rpcl.diagnostics): saturation and spread on the
-    probe set; the mean of g along the trained greedy policy's own episodes from the probe
-    initial states (``reward_mean_policy``; from the checkpoint in ``run_dir``) and along
-    ``demonstrator``'s from the same states (``reward_mean_demonstrations``); and the rank
+    probe set; the mean reward the policy learner is paid along the trained greedy policy's
+    own episodes from the probe initial states (``reward_mean_policy``; from the checkpoint
+    in ``run_dir``) and along ``demonstrator``'s from the same states
+    (``reward_mean_demonstrations``); and the rank
     correlation of g with the environment's reward-to-go on the demonstrator's states. All
     analysis only, never seen by the learner; ``None`` where there is no checkpoint or no
     demonstrator. The two means tell a reward that pays the learner for any step (a survival
@@ -335,38 +336,42 @@ def final_reward_diagnostics(
         "reward_rank_corr": None,
     }
     if run_dir is not None and (run_dir / CHECKPOINT_NAME).exists():
-        own = _reward_along(learner, load_policy(run_dir, learner.task))[0]
-        diagnostics["reward_mean_policy"] = float(np.concatenate(own).mean())
+        own = _reward_along(learner, load_policy(run_dir, learner.task))
+        diagnostics["reward_mean_policy"] = float(np.concatenate(own["paid"]).mean())
     if demonstrator is None:
         return diagnostics
     from controllers import load_demonstrator  # wiring: the learner never imports it
 
     task = learner.task
-    g, result = _reward_along(learner, load_demonstrator(demonstrator, task))
-    diagnostics["reward_mean_demonstrations"] = float(np.concatenate(g).mean())
-    diagnostics["reward_rank_corr"] = reward_to_go_rank_correlation(g, result.rewards)
+    demos = _reward_along(learner, load_demonstrator(demonstrator, task))
+    diagnostics["reward_mean_demonstrations"] = float(np.concatenate(demos["paid"]).mean())
+    result = demos["rollout"]
+    diagnostics["reward_rank_corr"] = reward_to_go_rank_correlation(demos["at"], result.rewards)
     states = int(result.lengths.sum())
-    on = f"{len(g)} {demonstrator} demonstrations, probe s0 ({states} states)"
+    on = f"{len(result.lengths)} {demonstrator} demonstrations, probe s0 ({states} states)"
     diagnostics["rank_corr_on"] = on
     return diagnostics
 
 
-def _reward_along(learner: RPCL, policy: Any) -> tuple[list[np.ndarray], Any]:
-    """g on the states of ``policy``'s episodes from the probe initial states (each
-    episode's g(s_0..s_{T-1}), with its actions where g reads them) and the roll-out."""
-    task = learner.task
+def _reward_along(learner: RPCL, policy: Any) -> dict[str, Any]:
+    """g along ``policy``'s episodes from the probe initial states, per episode: ``"at"``
+    g(s_t, a_t) for t = 0..T-1 (beside the reward-to-go from s_t), ``"paid"`` the rewards
+    the policy learner is paid for those steps (the "reward index" option: g(s_{t+1}, a_t)
+    by default); and the ``"rollout"``."""
+    task, config = learner.task, learner.config
     result = rollout(task, policy, probe_initial_states(task), record=True, record_actions=True)
-    g = []
+    along: dict[str, Any] = {"at": [], "paid": [], "rollout": result}
     for states, actions in zip(result.trajectories, result.actions, strict=True):
-        obs = task.observe(states[:-1])
-        with_actions = actions if learner.config.reward_input == "state_action" else None
-        x = torch_inputs(task, obs, with_actions)
-        if learner.config.reward_source == "constant":
-            g.append(np.ones(len(x)))
-            continue
-        with torch.no_grad():
-            g.append(learner.reward(x).double().numpy())
-    return g, result
+        with_actions = actions if config.reward_input == "state_action" else None
+        paid = states[1:] if config.reward_index == "next" else states[:-1]
+        for key, rows in (("at", states[:-1]), ("paid", paid)):
+            x = torch_inputs(task, task.observe(rows), with_actions)
+            if config.reward_source == "constant":
+                along[key].append(np.ones(len(x)))
+                continue
+            with torch.no_grad():
+                along[key].append(learner.reward(x).double().numpy())
+    return along
 
 
 # Options added since runs were first stored, at their defaults: a run stored before an
