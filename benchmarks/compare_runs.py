@@ -11,6 +11,10 @@ and for every name after the first the first's mean paired difference with its 9
 two-stage bootstrap interval (seeds, then states: as the verdict's "RPCL beats it?",
 :func:`benchmarks.verdict.beats`) and the first's win / tie / loss share. Positive
 differences mean the first is better, whichever way the task's score points.
+
+Records pair when they score the same robot from the same initial states: a reward version
+(``walker-fallcost``) or the termination-free version (``-absorbing``) of a task is scored
+as the task is (robots/README.md), so their records pair with the task's.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ class Entry:
 
     name: str
     robot: str
-    initial_states: str
+    initial_states: str  # the hash of the states, keyed by the robot's name
     higher_is_better: bool
     scores: np.ndarray  # (S, N)
     success: np.ndarray  # (S, N)
@@ -63,7 +67,9 @@ def load_entry(spec: str) -> Entry:
             raise ValueError(f"{file}: not an `rpcl eval --json` record (no {sorted(missing)})")
     first = records[0]
     for file, r in zip(paths, records, strict=True):
-        if (r["robot"], r["initial_states"]) != (first["robot"], first["initial_states"]):
+        if scored_on(r["robot"], r["initial_states"]) != scored_on(
+            first["robot"], first["initial_states"]
+        ):
             raise ValueError(f"{file}: another robot or other initial states than {name}'s first")
     return Entry(
         name=name,
@@ -74,6 +80,13 @@ def load_entry(spec: str) -> Entry:
         success=np.array([r["success"] for r in records], dtype=bool),
         final_states=np.array([r["final_states"] for r in records], dtype=np.float64),
     )
+
+
+def scored_on(task_id: str, initial_states: str) -> tuple[str, str, str]:
+    """What a record's scores are paired by: the robot, its action variant and the initial
+    states; not the reward version or the termination-free suffix, which score the same."""
+    task = load_task(task_id)
+    return task.name, task.variant, initial_states
 
 
 def entry_walked(entry: Entry) -> np.ndarray | None:
@@ -92,7 +105,7 @@ def compare_rows(entries: list[Entry], reps: int = DEFAULT_REPS) -> tuple[list[s
     """Header and rows of the comparison table (see the module docstring)."""
     base = entries[0]
     for e in entries[1:]:
-        if (e.robot, e.initial_states) != (base.robot, base.initial_states):
+        if scored_on(e.robot, e.initial_states) != scored_on(base.robot, base.initial_states):
             raise ValueError(f"{e.name}: another robot or other initial states than {base.name}")
     S, N = base.scores.shape
     walk = [entry_walked(e) for e in entries]

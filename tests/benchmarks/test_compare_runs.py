@@ -70,6 +70,19 @@ def test_bad_input_exits_2_naming_it(records, capsys, entries, message) -> None:
     assert message in err and err.count("\n") == 1
 
 
+def test_versions_of_a_task_pair_with_it_and_other_robots_do_not(records, tmp_path, capsys):
+    """A reward version or the termination-free suffix is scored as the task is; another
+    action variant or robot is not the same comparison."""
+    record = json.loads(records["lqr"].read_text())
+    for robot in ("cartpole-absorbing", "cartpole-continuous", "mountaincar"):
+        (tmp_path / robot).write_text(json.dumps(dict(record, robot=robot)))
+    assert compare_main([f"lqr={records['lqr']}", f"held={tmp_path}/cartpole-absorbing"]) == 0
+    assert _row(capsys.readouterr().out, "held")[5] == "0.0 / 100.0 / 0.0 %"
+    for robot in ("cartpole-continuous", "mountaincar"):
+        assert compare_main([f"lqr={records['lqr']}", f"x={tmp_path}/{robot}"]) == 2
+        assert "another robot or other initial states" in capsys.readouterr().err
+
+
 def test_walker_records_count_the_episodes_that_walked(tmp_path, capsys) -> None:
     """`gait` walks from the first two evaluation states; standing still walks from neither."""
     from rpcl.cli import main
