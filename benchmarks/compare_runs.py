@@ -41,6 +41,7 @@ class Entry:
     name: str
     robot: str
     initial_states: str  # the hash of the states, keyed by the robot's name
+    scored: tuple[str, str, str]  # what its scores pair by (:func:`scored_on`)
     higher_is_better: bool
     scores: np.ndarray  # (S, N)
     success: np.ndarray  # (S, N)
@@ -66,15 +67,15 @@ def load_entry(spec: str) -> Entry:
         if missing:
             raise ValueError(f"{file}: not an `rpcl eval --json` record (no {sorted(missing)})")
     first = records[0]
-    for file, r in zip(paths, records, strict=True):
-        if scored_on(r["robot"], r["initial_states"]) != scored_on(
-            first["robot"], first["initial_states"]
-        ):
+    scored = scored_on(first["robot"], first["initial_states"])
+    for file, r in zip(paths[1:], records[1:], strict=True):
+        if scored_on(r["robot"], r["initial_states"]) != scored:
             raise ValueError(f"{file}: another robot or other initial states than {name}'s first")
     return Entry(
         name=name,
         robot=first["robot"],
         initial_states=first["initial_states"],
+        scored=scored,
         higher_is_better=bool(first["higher_is_better"]),
         scores=np.array([r["scores"] for r in records], dtype=np.float64),
         success=np.array([r["success"] for r in records], dtype=bool),
@@ -105,7 +106,7 @@ def compare_rows(entries: list[Entry], reps: int = DEFAULT_REPS) -> tuple[list[s
     """Header and rows of the comparison table (see the module docstring)."""
     base = entries[0]
     for e in entries[1:]:
-        if scored_on(e.robot, e.initial_states) != scored_on(base.robot, base.initial_states):
+        if e.scored != base.scored:
             raise ValueError(f"{e.name}: another robot or other initial states than {base.name}")
     S, N = base.scores.shape
     walk = [entry_walked(e) for e in entries]

@@ -360,17 +360,21 @@ def _reward_along(learner: RPCL, policy: Any) -> dict[str, Any]:
     by default); and the ``"rollout"``."""
     task, config = learner.task, learner.config
     result = rollout(task, policy, probe_initial_states(task), record=True, record_actions=True)
+    with_actions = config.reward_input == "state_action"
+
+    def g(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        if config.reward_source == "constant":
+            return np.ones(len(obs))
+        x = torch_inputs(task, obs, actions if with_actions else None)
+        with torch.no_grad():
+            return learner.reward(x).double().numpy()
+
     along: dict[str, Any] = {"at": [], "paid": [], "rollout": result}
     for states, actions in zip(result.trajectories, result.actions, strict=True):
-        with_actions = actions if config.reward_input == "state_action" else None
-        paid = states[1:] if config.reward_index == "next" else states[:-1]
-        for key, rows in (("at", states[:-1]), ("paid", paid)):
-            x = torch_inputs(task, task.observe(rows), with_actions)
-            if config.reward_source == "constant":
-                along[key].append(np.ones(len(x)))
-                continue
-            with torch.no_grad():
-                along[key].append(learner.reward(x).double().numpy())
+        obs = task.observe(states)  # s_0 .. s_T, once
+        at = g(obs[:-1], actions)
+        along["at"].append(at)
+        along["paid"].append(g(obs[1:], actions) if config.reward_index == "next" else at)
     return along
 
 
