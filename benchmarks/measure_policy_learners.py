@@ -4,7 +4,9 @@ evaluation states: the measurements of docs/protocol.md, "Policy learners".
 ``python -m benchmarks.measure_policy_learners TASK METHOD LEARNER SEED [--episodes E]
 [--demonstrator NAME] [--set key=value ...] [--out DIR] [--versus NAME]`` prints one JSON
 line: the run's
-episodes and environment steps, then for the greedy final policy on the 200 validation
+episodes and environment steps (``env_steps``: the simulated ones; ``sb3_num_timesteps``: the
+steps an SB3 learner learned from, which on an ``-absorbing`` task include the held steps),
+then for the greedy final policy on the 200 validation
 states (``Task.validation_states``, for any choice of settings) and on the 1000 evaluation
 states (for the tables): the success rate, the mean score, and for the walker the fraction
 of states from which it went at least :data:`WALK_M` forward without falling; with
@@ -113,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         "set": args.set,
         "episodes": summary["episodes"],
         "env_steps": summary["env_steps"],
+        "sb3_num_timesteps": summary.get("sb3_num_timesteps"),
         "demonstrations": summary["demonstrations"],
         "train_s": round(time.perf_counter() - start, 1),
         "validation": result_summary(task, validation, rollout(task, policy, validation)),

@@ -34,11 +34,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
 from scipy.stats import spearmanr
 
 from robots import Task
-from rpcl.networks import action_features
 
 PROBE_SIZE = 512
 SATURATION_LEVEL = 0.99
@@ -99,11 +97,3 @@ def reward_to_go_rank_correlation(
     if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return None
     return float(spearmanr(x, y).statistic)
-
-
-def torch_inputs(task: Task, observations: np.ndarray, actions: np.ndarray | None) -> torch.Tensor:
-    """The reward network's inputs: observations, then (one-hot) actions if given."""
-    x = torch.as_tensor(np.asarray(observations, dtype=np.float32))
-    if actions is None:
-        return x
-    return torch.cat([x, action_features(task.action_spec, actions)], dim=1)

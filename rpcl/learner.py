@@ -33,9 +33,9 @@ from rpcl.actor_critic import (
     make_optimizer,
 )
 from rpcl.config import RPCLConfig
-from rpcl.diagnostics import probe_actions, probe_observations, torch_inputs
+from rpcl.diagnostics import probe_actions, probe_observations
 from rpcl.loop import TrainingLoop
-from rpcl.networks import RewardNet, action_features
+from rpcl.networks import RewardNet
 from rpcl.policy_learner import PolicyLearner
 from rpcl.rewards import (
     NetworkReward,
@@ -139,15 +139,13 @@ class RewardLearner(NetworkReward):
         self.demonstrator_env_steps = 0  # the demonstrations' control steps, apart
         # The reward diagnostics' fixed probe inputs (rpcl.diagnostics); never learned from.
         actions = probe_actions(task) if config.reward_input == "state_action" else None
-        self.probe_x = torch_inputs(task, probe_observations(task), actions)
+        self.probe_x = reward_inputs(task, config, probe_observations(task), actions)
 
     def phi_features(self, traj: Trajectory) -> torch.Tensor:
         """Inputs of g for ``s_1..s_T``: G (Section 2.2) and eq. 8 sum ``g(s_j)``,
         ``j = 1..T``, whatever index the policy's rewards use (``reward_index``)."""
-        x = torch.as_tensor(traj.obs[1:])
-        if self.config.reward_input == "state_action":  # (s_{t+1}, a_t), as "next" pairs them
-            x = torch.cat([x, action_features(self.task.action_spec, traj.actions)], dim=1)
-        return x
+        # (s_{t+1}, a_t) under "state_action", as "next" pairs them
+        return reward_inputs(self.task, self.config, traj.obs[1:], traj.actions)
 
     def absorbed_steps(self, traj: Trajectory) -> int:
         """Steps ``traj`` spends held in its terminal state before the horizon (0 unless the
@@ -469,8 +467,9 @@ class RPCL(TrainingLoop):
         return self.rewards.diagnostics()
 
     def summary(self) -> dict[str, Any]:
-        """Counters reported beside the score (demonstrations, environment steps)."""
-        return {
+        """Counters reported beside the score (demonstrations, environment steps; for an SB3
+        learner also ``sb3_num_timesteps``, the steps it learned from)."""
+        out = {
             "episodes": self.episode,
             "env_steps": self.env_steps,
             "demonstrator_env_steps": self.demonstrator_env_steps,
@@ -479,6 +478,10 @@ class RPCL(TrainingLoop):
             "reward_updates": self.reward_learner.reward_updates,
             "policy_learner": self.config.policy_learner,
         }
+        sb3_steps = getattr(self.policy_learner, "sb3_num_timesteps", None)
+        if sb3_steps is not None:
+            out["sb3_num_timesteps"] = sb3_steps
+        return out
 
     def state_dict(self) -> dict[str, Any]:
         """The policy learner's state, then the reward learner's (one flat plain dict)."""

@@ -68,12 +68,14 @@ class RewardSource(Protocol):
 
 
 def reward_inputs(
-    task: Task, config: RPCLConfig, states: np.ndarray, actions: np.ndarray
+    task: Task, config: RPCLConfig, states: np.ndarray, actions: np.ndarray | None
 ) -> torch.Tensor:
-    """Inputs of g: observation rows, then the actions (one-hot where discrete) under
-    ``reward_input="state_action"``."""
-    x = torch.as_tensor(states)
+    """Inputs of g: observation rows (float32), then the actions (one-hot where discrete)
+    under ``reward_input="state_action"`` (``actions`` is then required)."""
+    x = torch.as_tensor(np.asarray(states, dtype=np.float32))
     if config.reward_input == "state_action":
+        if actions is None:
+            raise ValueError('reward_input="state_action" needs the actions')
         x = torch.cat([x, action_features(task.action_spec, actions)], dim=1)
     return x
 

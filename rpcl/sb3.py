@@ -19,7 +19,8 @@ How it runs
     step (lines 19-32) runs between two environment steps, with θ as it is then (θ⁺ = θ:
     nothing changes θ while the worker waits), and a run is deterministic per seed. E counts
     these episodes; ``env_steps`` counts every simulated control step (episodes still
-    running at the end included) and the θ⁺ roll-outs.
+    running at the end included) and the θ⁺ roll-outs; ``sb3_num_timesteps`` the steps SB3
+    learned from (a termination-free task's held steps included).
 
 Checkpoints (weights only, never SB3's pickled zip)
     :meth:`SB3Learner.state_dict` is a plain dict: ``policy`` (the SB3 policy's
@@ -218,6 +219,12 @@ class SB3Learner:
     def env_steps(self) -> int:
         return self.vec.env_steps + self.plus_steps
 
+    @property
+    def sb3_num_timesteps(self) -> int:
+        """The steps SB3 learned from, every copy's: on a termination-free (``-absorbing``)
+        task the held steps too, which :attr:`env_steps` leaves out (they are not simulated)."""
+        return int(self.model.num_timesteps)
+
     def draw_s0(self) -> np.ndarray:
         return self.task.sample_initial_states(self.s0_rng, 1)[0]
 
@@ -320,7 +327,7 @@ class SB3Learner:
             "policy": self.model.policy.state_dict(),
             "sb3_optimizers": {k: o.state_dict() for k, o in self._optimizers().items()},
             "sb3_log_ent_coef": None if log_ent is None else log_ent.detach().clone(),
-            "sb3_num_timesteps": int(self.model.num_timesteps),
+            "sb3_num_timesteps": self.sb3_num_timesteps,
             "sb3_n_updates": int(getattr(self.model, "_n_updates", 0)),
             "rng": self.rng.bit_generator.state,
             "s0_rng": self.s0_rng.bit_generator.state,

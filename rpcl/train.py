@@ -35,11 +35,11 @@ from rpcl.diagnostics import (
     PROBE_SIZE,
     probe_initial_states,
     reward_to_go_rank_correlation,
-    torch_inputs,
 )
 from rpcl.evaluation import rollout
 from rpcl.files import write_atomic
 from rpcl.learner import RPCL, NonFiniteError
+from rpcl.rewards import reward_inputs
 from rpcl.signals import Interrupted, StopRequest, graceful_stop
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -360,12 +360,11 @@ def _reward_along(learner: RPCL, policy: Any) -> dict[str, Any]:
     by default); and the ``"rollout"``."""
     task, config = learner.task, learner.config
     result = rollout(task, policy, probe_initial_states(task), record=True, record_actions=True)
-    with_actions = config.reward_input == "state_action"
 
     def g(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         if config.reward_source == "constant":
             return np.ones(len(obs))
-        x = torch_inputs(task, obs, actions if with_actions else None)
+        x = reward_inputs(task, config, obs, actions)
         with torch.no_grad():
             return learner.reward(x).double().numpy()
 

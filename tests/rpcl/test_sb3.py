@@ -67,6 +67,26 @@ def test_each_learner_counts_episodes_takes_fibonacci_reward_steps_and_is_determ
     assert _digest(other) != runs[0]
 
 
+def test_sb3_num_timesteps_counts_the_held_steps_that_env_steps_leaves_out():
+    """On a termination-free task a copy whose episode ended is held to the time limit: SB3
+    learns from those steps (``sb3_num_timesteps``), ``env_steps`` counts the simulated ones
+    only. On the standard task the two agree (no θ⁺ roll-outs on the environment reward)."""
+    counts = {}
+    for task_id in ("cartpole", "cartpole-absorbing"):
+        task = load_task(task_id)
+        task.time_limit = 40
+        overrides = {"policy_learner": "ppo", "sb3": SMALL["ppo"], "episodes": 4}
+        learner = RPCL(task, build_config(task, "ac-env", overrides), None, 0)
+        summary = learner.train()
+        learner.close()
+        counts[task_id] = summary["sb3_num_timesteps"], summary["env_steps"]
+    sb3_steps, simulated = counts["cartpole"]
+    assert sb3_steps == simulated
+    sb3_steps, simulated = counts["cartpole-absorbing"]
+    # 4 episodes on 2 copies: each copy's first one took all 40 steps of its horizon
+    assert sb3_steps > 2 * 40 and simulated < sb3_steps  # a random θ drops the pole in < 40
+
+
 def test_the_sb3_learner_learns_from_the_source_not_the_environment():
     """Under the learned reward the rewards in PPO's buffer are g(s_{t+1}|φ) of the
     observations it collected, not the environment's +1."""
