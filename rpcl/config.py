@@ -178,8 +178,12 @@ class RPCLConfig:
     """θ⁺ roll-out (line 27): "sample" from π or "greedy"."""
     reward_source: Literal["learned", "constant", "frozen", "env"] = "learned"
     """The rewards the policy learns from: "learned" (RPCL), or a control (docs/protocol.md):
-    "constant" (+1 per step, never updated), "frozen" (random reward net, never updated),
-    "env" (AC with the env reward)."""
+    "constant" (``constant_reward`` per step, never updated), "frozen" (random reward net,
+    never updated), "env" (AC with the env reward)."""
+    constant_reward: float = 1.0
+    """The constant control's reward per step, in [-1, 1] (the range of a tanh g): +1 pays
+    for staying in the episode, −1 for ending it soon (where the only end is a goal, as on
+    MountainCar, −1 is the minimum-time reward, so it tells g's shape from g's sign)."""
     demo_epsilon: float = 0.0
     """Probability a demonstrator's action is replaced at random."""
     demo_starts: Literal["initial", "visited"] = "initial"
@@ -291,6 +295,8 @@ def validate(c: RPCLConfig) -> None:
 
     if not 0.0 <= c.rho < 1.0:
         bad("rho", "ρ must be in [0, 1)")
+    if not -1.0 <= c.constant_reward <= 1.0:  # NaN fails too
+        bad("constant_reward", "the constant control's reward must be in [-1, 1]")
     if not 0.0 < c.eta <= 1.0:
         bad("eta", "η must be in (0, 1]")
     if not 0.0 < c.gamma <= 1.0:

@@ -12,9 +12,10 @@ equation numbers to Section 3. Algorithm 1 is two learners and one loop:
   stop test, are :class:`rpcl.loop.TrainingLoop`'s).
 
 The controls of the evaluation protocol are other reward sources (:mod:`rpcl.rewards`,
-``reward_source``): "constant" (+1 per step), "frozen" (g never updated), "env" (the
-policy learner with the environment reward). The learner never sees the environment reward
-otherwise: trajectories carry it only for that baseline and for the learning-curve log.
+``reward_source``): "constant" (``constant_reward``, +1, per step), "frozen" (g never
+updated), "env" (the policy learner with the environment reward). The learner never sees
+the environment reward otherwise: trajectories carry it only for that baseline and for the
+learning-curve log.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ The sources of the evaluation protocol (docs/protocol.md), by ``config.reward_so
 * ``"learned"``: g(s|φ) learned by RPCL (:class:`rpcl.learner.RewardLearner`, which is a source);
   ρ = 0 is this source without demonstrations;
 * ``"frozen"``: the same network, never updated (:class:`FrozenReward`);
-* ``"constant"``: +1 per step (:class:`ConstantReward`);
+* ``"constant"``: ``config.constant_reward`` per step, +1 by default (:class:`ConstantReward`);
 * ``"env"``: the environment's reward, the "AC with the environment reward" row
   (:class:`EnvironmentReward`); the only source that reads ``traj.env_rewards``.
 
@@ -134,21 +134,23 @@ class FrozenReward(NetworkReward):
 
 
 class ConstantReward:
-    """The constant-reward control: +1 per step, whatever the state."""
+    """The constant-reward control: ``config.constant_reward`` per step (+1 by default),
+    whatever the state."""
 
     def __init__(self, learner: RewardLearner) -> None:
         self.learner = learner
+        self.value = float(learner.config.constant_reward)
 
     def step_rewards(self, traj: Trajectory) -> torch.Tensor:
-        return torch.ones(traj.length)
+        return torch.full((traj.length,), self.value)
 
     def absorbing_reward(self, traj: Trajectory) -> float:
-        return 1.0
+        return self.value
 
     def transition_rewards(
         self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, env: np.ndarray
     ) -> np.ndarray:
-        return np.ones(len(obs))
+        return np.full(len(obs), self.value)
 
     def after_episode(
         self, traj: Trajectory, episode: int, policy: PolicyLearner
@@ -156,7 +158,7 @@ class ConstantReward:
         return _scheduled_diagnostics(self, episode)
 
     def diagnostics(self) -> dict[str, Any]:
-        return reward_statistics(np.ones(len(self.learner.probe_x)), bound=1.0)
+        return reward_statistics(np.full(len(self.learner.probe_x), self.value), bound=1.0)
 
 
 class EnvironmentReward:

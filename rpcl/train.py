@@ -48,7 +48,7 @@ METHODS: dict[str, dict[str, Any]] = {
     "rpcl": {},
     "ac-env": {"reward_source": "env"},  # AC with the environment reward (Table 1)
     "rpcl-rho0": {"rho": 0.0},  # control: no demonstrations at all
-    "constant-reward": {"reward_source": "constant"},  # control: +1 per step
+    "constant-reward": {"reward_source": "constant"},  # control: constant_reward (+1) per step
     "frozen-reward": {"reward_source": "frozen"},  # control: random reward net, never updated
 }
 # The IRL and imitation baselines (rpcl.baselines): their own trainers, not RPCL overrides.
@@ -363,7 +363,7 @@ def _reward_along(learner: RPCL, policy: Any) -> dict[str, Any]:
 
     def g(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         if config.reward_source == "constant":
-            return np.ones(len(obs))
+            return np.full(len(obs), config.constant_reward)
         x = reward_inputs(task, config, obs, actions)
         with torch.no_grad():
             return learner.reward(x).double().numpy()

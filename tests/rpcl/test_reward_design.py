@@ -211,6 +211,24 @@ def test_constant_reward_carries_no_signal_on_an_absorbing_task():
     assert standard.policy_step(short)["learned_return"] < returns[0]
 
 
+def test_a_negative_constant_reward_pays_for_ending_soon_and_is_range_checked():
+    """constant_reward = -1: on a standard task the short episode's return is the higher
+    (the minimum-time reward); both sources and the diagnostics read the one value."""
+    learner = RPCL(PointTask(), small_config(reward_source="constant", constant_reward=-1.0), None)
+    short = traj([0.0], [0.3], failed=True)
+    long = traj([0.0], [0.1], [0.2], [0.3], failed=True)
+    returns = [learner.policy_step(t)["learned_return"] for t in (short, long)]
+    assert returns[0] > returns[1]
+    assert learner.step_rewards(long).tolist() == [-1.0] * 3
+    obs = np.zeros((4, 1))
+    assert learner.rewards.transition_rewards(obs, None, obs, None).tolist() == [-1.0] * 4
+    stats = learner.reward_diagnostics()
+    assert stats["reward_mean"] == -1.0 and stats["reward_degenerate"]
+    for bad in (1.5, -2.0, float("nan")):
+        with pytest.raises(ConfigError, match="constant_reward"):
+            small_config(reward_source="constant", constant_reward=bad)
+
+
 def test_learned_reward_keeps_g_of_the_terminal_state_when_absorbed():
     task = AbsorbingPoint().make_absorbing()
     learner = RPCL(task, small_config(), OnlineDemonstrations(task, Alternate()), seed=0)
