@@ -114,7 +114,7 @@ class NetworkReward:
         self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray, env: np.ndarray
     ) -> np.ndarray:
         states = next_obs if self.config.reward_index == "next" else obs
-        x = reward_inputs(self.task, self.config, np.asarray(states, dtype=np.float32), actions)
+        x = reward_inputs(self.task, self.config, states, actions)
         with torch.no_grad():
             return self.learner.reward(x).double().numpy()
 

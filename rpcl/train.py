@@ -39,7 +39,6 @@ from rpcl.diagnostics import (
 from rpcl.evaluation import rollout
 from rpcl.files import write_atomic
 from rpcl.learner import RPCL, NonFiniteError
-from rpcl.rewards import reward_inputs
 from rpcl.signals import Interrupted, StopRequest, graceful_stop
 from rpcl.sources import NoisyPolicy, OnlineDemonstrations
 
@@ -358,22 +357,18 @@ def _reward_along(learner: RPCL, policy: Any) -> dict[str, Any]:
     g(s_t, a_t) for t = 0..T-1 (beside the reward-to-go from s_t), ``"paid"`` the rewards
     the policy learner is paid for those steps (the "reward index" option: g(s_{t+1}, a_t)
     by default); and the ``"rollout"``."""
-    task, config = learner.task, learner.config
+    task, source = learner.task, learner.rewards
     result = rollout(task, policy, probe_initial_states(task), record=True, record_actions=True)
-
-    def g(obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        if config.reward_source == "constant":
-            return np.full(len(obs), config.constant_reward)
-        x = reward_inputs(task, config, obs, actions)
-        with torch.no_grad():
-            return learner.reward(x).double().numpy()
-
     along: dict[str, Any] = {"at": [], "paid": [], "rollout": result}
     for states, actions in zip(result.trajectories, result.actions, strict=True):
         obs = task.observe(states)  # s_0 .. s_T, once
-        at = g(obs[:-1], actions)
+        # The source's own rewards (what the policy learner is paid): with s_t as the next
+        # state too, g(s_t, a_t) under either reward index.
+        at = source.transition_rewards(obs[:-1], actions, obs[:-1], None)
         along["at"].append(at)
-        along["paid"].append(g(obs[1:], actions) if config.reward_index == "next" else at)
+        next_paid = learner.config.reward_index == "next"
+        paid = source.transition_rewards(obs[:-1], actions, obs[1:], None) if next_paid else at
+        along["paid"].append(paid)
     return along
 
 
